@@ -10,6 +10,7 @@ number of fluid-body pairs, a thin layer around each body.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 
@@ -53,3 +54,68 @@ def friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass, 
                 c = mass * Vb[k] * pi
                 out[k, 0] += c * fb_gw[s, 0]
                 out[k, 1] += c * fb_gw[s, 1]
+
+
+@njit(cache=True)
+def coupled_pairs(fb_start, fb_idx, is_dynamic):
+    """The fluid-boundary pairs whose boundary particle belongs to a dynamic body, as
+    (fluid index, slot in the fb lists), in fluid order."""
+    n = fb_start.shape[0] - 1
+    count = 0
+    for s in range(fb_idx.shape[0]):
+        if is_dynamic[fb_idx[s]]:
+            count += 1
+    pair_i = np.empty(count, dtype=np.int64)
+    pair_s = np.empty(count, dtype=np.int64)
+    p = 0
+    for i in range(n):
+        for s in range(fb_start[i], fb_start[i + 1]):
+            if is_dynamic[fb_idx[s]]:
+                pair_i[p] = i
+                pair_s[p] = s
+                p += 1
+    return pair_i, pair_s
+
+
+@njit(cache=True)
+def push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb,
+                pos, vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb):
+    """Strong coupling inside a pressure solve: the reaction of a pressure increment
+    (the fluid received -m_i mirror Vb_k scale kappa_i gradW_ik from boundary particle k)
+    changes the velocity of the dynamic bodies at once, and their boundary particles'
+    velocities with it, so the next iteration's density prediction sees the body move.
+    Sums in pair order (deterministic); J, L accumulate the step's fluid impulse."""
+    nb = vel.shape[0]
+    dJ = np.zeros((nb, 2))
+    dL = np.zeros(nb)
+    any_push = False
+    for p in range(pair_i.shape[0]):
+        ki = kappa[pair_i[p]]
+        if ki == 0.0:
+            continue
+        any_push = True
+        s = pair_s[p]
+        k = fb_idx[s]
+        b = body_of[k]
+        c = mass_mirror * Vb[k] * ki * scale
+        jx = c * fb_gw[s, 0]
+        jy = c * fb_gw[s, 1]
+        dJ[b, 0] += jx
+        dJ[b, 1] += jy
+        dL[b] += (xb[k, 0] - pos[b, 0]) * jy - (xb[k, 1] - pos[b, 1]) * jx
+    if not any_push:
+        return
+    for b in range(nb):
+        vel[b, 0] += dJ[b, 0] * inv_mass[b]
+        vel[b, 1] += dJ[b, 1] * inv_mass[b]
+        omega[b] += dL[b] * inv_inertia[b]
+        J[b, 0] += dJ[b, 0]
+        J[b, 1] += dJ[b, 1]
+        L[b] += dL[b]
+    for q in range(dynamic_particles.shape[0]):
+        k = dynamic_particles[q]
+        b = body_of[k]
+        rx = xb[k, 0] - pos[b, 0]
+        ry = xb[k, 1] - pos[b, 1]
+        vb[k, 0] = vel[b, 0] - omega[b] * ry
+        vb[k, 1] = vel[b, 1] + omega[b] * rx

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .boundary import boundary_volumes, tank_particles
-from .coupling import friction_reaction, pressure_reaction
+from .coupling import coupled_pairs, friction_reaction, pressure_reaction
 from .fluid import density_and_factor, drift, first_bad_particle, kick, non_pressure_acceleration
 from .neighbors import Grid, NeighborList, bin_points, find_neighbors
 from .rigid import DYNAMIC, KINDS, KINEMATIC, contact_impulses, place_particles, reduce_to_bodies
@@ -30,7 +30,11 @@ from .solvers import SOLVER_CLASSES
 STATE_VERSION = 1
 
 PRESSURE_PEAK_DECAY = 0.995  # per step, of the pressure peak the time step follows
-VISCOUS_CFL = 0.05  # measured: 0.1 grows ~3x per step at dx = 0.005, nu = 0.01; 0.04 is stable
+# Explicit viscosity is stable for dt <= 2 / |lambda_max| of the SPH Laplacian of
+# sph_gym.fluid; on a square lattice at h = 2 dx that is 0.0382 h^2 / nu (Fourier analysis,
+# tests/test_physics.py::test_viscous_time_step_is_stable); 0.05 grew a lattice mode in
+# a tank at rest within 20 steps. 80 % of the limit:
+VISCOUS_CFL = 0.03
 CONTACT_ITERATIONS = 10  # sequential-impulse sweeps over the contacts of a step
 CONTACT_BIAS = 0.2  # fraction of a contact's overlap removed per step
 
@@ -82,6 +86,28 @@ class StepContext:
     rho0: float
     speed_of_sound: float
     mirror: float
+    coupling: Coupling
+
+
+@dataclass
+class Coupling:
+    """What a solver needs to move dynamic bodies during its iterations (strong coupling):
+    the fluid-body pairs of the step, the bodies' state (the simulation's own arrays,
+    changed in place) and the fluid impulse on each body, accumulated over the step."""
+
+    pair_i: np.ndarray
+    pair_s: np.ndarray
+    mass: float
+    body_of: np.ndarray
+    xb: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    omega: np.ndarray
+    inv_mass: np.ndarray
+    inv_inertia: np.ndarray
+    J: np.ndarray
+    L: np.ndarray
+    dynamic_particles: np.ndarray
 
 
 def lattice(lo, hi, spacing: float) -> np.ndarray:
@@ -243,6 +269,10 @@ class Simulation:
         self.bodies = list(bodies)
         owned = np.nonzero(self.body_of >= 0)[0]
         self._dynamic_particles = owned[self.body_kind[self.body_of[owned]] == DYNAMIC]
+        self._is_dynamic = np.zeros(len(self.body_of), dtype=np.int8)
+        self._is_dynamic[self._dynamic_particles] = 1
+        self.body_impulse = np.zeros((nb, 2))  # fluid impulse on each body over the last step
+        self.body_angular_impulse = np.zeros(nb)
 
     @property
     def n_bodies(self) -> int:
@@ -293,12 +323,14 @@ class Simulation:
         self.body_force[:] = 0.0
         self.body_torque[:] = 0.0
 
-    def _integrate_bodies(self, dt: float, impulse: np.ndarray) -> None:
-        """Symplectic Euler for dynamic bodies: fluid impulse, gravity and external loads,
-        then contacts on the new velocities, then positions from the new velocities."""
+    def _kick_bodies(self, dt: float, impulse: np.ndarray) -> None:
+        """Dynamic bodies: v += (J + dt F_ext) / m + dt g from the per-particle fluid
+        ``impulse`` (reduced in particle order), gravity and the external loads; the
+        velocities of their boundary particles follow."""
         J, L = reduce_to_bodies(self.first_body_particle, self.body_of, self.xb, self.body_pos,
                                 impulse, self.n_bodies)
-        self.body_impulse, self.body_angular_impulse = J, L
+        self.body_impulse += J
+        self.body_angular_impulse += L
         g = np.asarray(self.scene.gravity_at(self.time), dtype=np.float64)
         dyn = self.body_kind == DYNAMIC
         c, sn = np.cos(self.body_angle), np.sin(self.body_angle)
@@ -309,6 +341,13 @@ class Simulation:
         self.body_vel[dyn] += (J[dyn] + dt * self.body_force[dyn]) * \
             self.body_inv_mass[dyn, None] + dt * g
         self.body_omega[dyn] += (L[dyn] + dt * ext_torque[dyn]) * self.body_inv_inertia[dyn]
+        place_particles(self.first_body_particle, self.body_local, self.body_of, self.body_pos,
+                        self.body_angle, self.body_vel, self.body_omega, self.xb, self.vb)
+
+    def _move_bodies(self, dt: float) -> None:
+        """Symplectic Euler, second half: contacts on the new velocities, then positions
+        from the new velocities."""
+        dyn = self.body_kind == DYNAMIC
         self._contacts(dt)
         self.body_pos[dyn] += dt * self.body_vel[dyn]
         self.body_angle[dyn] += dt * self.body_omega[dyn]
@@ -319,9 +358,7 @@ class Simulation:
         dyn_particles = self._dynamic_particles
         if len(dyn_particles) == 0:
             return
-        # velocities of body particles as they are now (after the fluid's impulse)
-        place_particles(self.first_body_particle, self.body_local, self.body_of, self.body_pos,
-                        self.body_angle, self.body_vel, self.body_omega, self.xb, self.vb)
+        # the velocities of body particles are those after the fluid's impulse
         d0 = 2.0 * self.scene.boundary_depth
         q = np.ascontiguousarray(self.xb[dyn_particles])
         nb = find_neighbors(q, self.xb, self.grid, d0)
@@ -375,11 +412,24 @@ class Simulation:
         self.fb = find_neighbors(self.x, self.xb, self.grid, self.h)
 
     def _context(self) -> StepContext:
+        n_b = self.n_bodies
+        if len(self._dynamic_particles):
+            pair_i, pair_s = coupled_pairs(self.fb.start, self.fb.idx, self._is_dynamic)
+        else:
+            pair_i = pair_s = np.zeros(0, dtype=np.int64)
+        self.body_impulse = np.zeros((n_b, 2))
+        self.body_angular_impulse = np.zeros(n_b)
+        coupling = Coupling(pair_i=pair_i, pair_s=pair_s, mass=self.mass,
+                            body_of=self.body_of, xb=self.xb, pos=self.body_pos,
+                            vel=self.body_vel, omega=self.body_omega,
+                            inv_mass=self.body_inv_mass, inv_inertia=self.body_inv_inertia,
+                            J=self.body_impulse, L=self.body_angular_impulse,
+                            dynamic_particles=self._dynamic_particles)
         return StepContext(ff=self.ff, fb=self.fb, V=self.V, Vb=self.Vb, v=self.v, vb=self.vb,
                            rho_hat=self.rho_hat, alpha=self.alpha, n_neighbors=self.n_neighbors,
                            kappa_impulse=self.kappa_impulse, pressure=self.pressure,
                            rho0=self.rho0, speed_of_sound=self.scene.speed_of_sound,
-                           mirror=self.mirror)
+                           mirror=self.mirror, coupling=coupling)
 
     def _densities(self) -> None:
         ff, fb = self.ff, self.fb
@@ -443,13 +493,21 @@ class Simulation:
                               self.h, self.first_body_particle, friction)
         dt = self._time_step()
         kick(self.v, self.acc, dt)
+        strong = self.solver.couples_bodies
+        if self.n_bodies and strong:
+            # bodies take gravity, loads and friction first, as the fluid did, so that the
+            # pressure solve sees them move (it moves them further, see Coupling)
+            self._kick_bodies(dt, dt * friction)
         p_it, p_err = self.solver.pressure(ctx, dt)
         if self.n_bodies:
-            impulse = dt * friction
-            pressure_reaction(self.fb.start, self.fb.idx, self.fb.gw, self.Vb, self.mass,
-                              self.mirror, self.kappa_impulse, self.first_body_particle,
-                              impulse)
-            self._integrate_bodies(dt, impulse)
+            if not strong:
+                # explicit solvers: the reaction of the pressure they applied, afterwards
+                impulse = dt * friction
+                pressure_reaction(self.fb.start, self.fb.idx, self.fb.gw, self.Vb, self.mass,
+                                  self.mirror, self.kappa_impulse, self.first_body_particle,
+                                  impulse)
+                self._kick_bodies(dt, impulse)
+            self._move_bodies(dt)
         # the pressure that acted over the step: both solves' impulse (the divergence solve
         # carries part of the load of the constant-density solve), p = rho0 rho_hat^2 K / dt
         np.multiply(self.kappa_impulse, self.rho0 * self.rho_hat**2 / dt, out=self.pressure)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .boundary import polygon_area
+from .neighbors import find_neighbors
 from .rigid import Body
 from .scene import Fluid, FluidBlock, Scene, Solver, Tank
 from .shapes import Box, Circle, area_below
@@ -312,6 +313,131 @@ def resting(ratio: float = 3.0, spacing: float = 0.02, t_end: float = 3.0) -> Re
     res.min_gap = float(min(gaps)) if gaps else math.nan
     res.fluid_inside = inside
     return res
+
+
+@dataclass
+class CrowdResult:
+    spacing: float
+    t_end: float
+    n_fluid: int = 0
+    steps: int = 0
+    wall_seconds: float = 0.0
+    error: str | None = None
+    fluid_inside: int = -1  # fluid particle-steps inside any body's outline
+    min_body_gap: float = math.nan  # closest particles of two solids / contact distance
+    ratios: tuple = ()
+    final_y: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    final_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    max_omega: float = math.nan
+    level: float = math.nan
+    floor_y: np.ndarray = field(default_factory=lambda: np.zeros(0))  # rest height on floor
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    body_y: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def name(self) -> str:
+        return "crowd"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None
+        out = [Measure("ran without diverging", float(ok), "1", "1", ok),
+               Measure("fluid particle-steps inside a body", float(self.fluid_inside), "0",
+                       "0", ok and self.fluid_inside == 0),
+               Measure("closest particles of two solids / contact distance",
+                       self.min_body_gap, "1", "> 0.5", ok and self.min_body_gap > 0.5)]
+        for b, r in enumerate(self.ratios):
+            if r < 1.0:
+                out.append(Measure(f"body {b} (ratio {r:g}) afloat at the end: centre above "
+                                   "the still-water level minus its size", self.final_y[b],
+                                   f"> {self.level - CROWD_SIZE:.3g} m", "afloat",
+                                   ok and self.final_y[b] > self.level - CROWD_SIZE, "m"))
+            else:
+                out.append(Measure(f"body {b} (ratio {r:g}) on the floor at the end: centre "
+                                   "height", self.final_y[b], f"{self.floor_y[b]:.3g} m",
+                                   "within 0.5 dx", ok and abs(self.final_y[b] - self.floor_y[b])
+                                   < 0.5 * self.spacing, "m"))
+            out.append(Measure(f"body {b} (ratio {r:g}) speed at the end", self.final_speed[b],
+                               "0", "< 0.05 m/s", ok and self.final_speed[b] < 0.05, "m/s"))
+        return out
+
+
+CROWD_SIZE = 0.1  # m, the bodies' size
+
+
+def crowd(spacing: float = 0.0125, t_end: float = 20.0) -> CrowdResult:
+    """Several bodies at once for ``t_end`` s: a light box (density ratio 0.1) and a 0.5
+    circle afloat, a 0.8 box touching the right wall, and a heavy circle (ratio 3) and a
+    light box (0.3) dropped from above into the water (a splash) next to them. None may
+    diverge, take fluid inside, or enter another solid; the light ones end afloat, the
+    heavy one on the floor, all at rest."""
+    W, H, s = 1.2, 0.4, CROWD_SIZE
+    half = 0.5 * W
+    ratios = (0.1, 0.5, 0.8, 3.0, 0.3)
+    parts = [Box(center=(-0.35, H - 0.1 * s + 0.5 * s), size=(s, s)),
+             Circle(center=(-0.1, H), radius=0.5 * s),
+             Box(center=(half - 0.5 * s - 0.5 * spacing, H - 0.8 * s + 0.5 * s), size=(s, s)),
+             Circle(center=(0.15, H + 0.3), radius=0.5 * s),
+             Box(center=(0.13, H + 0.5), size=(s, 0.5 * s), angle=0.4)]
+    bodies = [Body(parts=[p], density=1000.0 * r, name=f"ratio {r:g}")
+              for p, r in zip(parts, ratios, strict=True)]
+    scene = Scene(spacing=spacing, tank=Tank(lo=(-half, 0.0), hi=(half, 3.0 * H)),
+                  blocks=[FluidBlock(lo=(-half, 0.0), hi=(half, H))], bodies=bodies,
+                  solver=Solver(dt_max=2e-3))
+    sim = Simulation(scene)
+    res = CrowdResult(spacing=spacing, t_end=t_end, n_fluid=sim.n_fluid, ratios=ratios)
+    d0 = 2.0 * scene.boundary_depth
+    inside, gap = 0, math.inf
+    max_omega = 0.0
+    ts, ys = [], []
+    owner = sim.body_of
+
+    def check(sm: Simulation, info) -> None:
+        nonlocal inside, gap, max_omega
+        for b in range(sm.n_bodies):
+            inside += int(np.sum(_inside_polygon(sm.positions, body_outline(sm, b))))
+        if sm.step_count % 10 == 0:
+            nb = find_neighbors(sm.xb[sm.first_body_particle:], sm.xb, sm.grid, 2.0 * d0)
+            a = np.repeat(np.arange(sm.first_body_particle, len(sm.xb)), np.diff(nb.start))
+            other = owner[a] != owner[nb.idx]
+            if np.any(other):
+                d = np.hypot(*(sm.xb[a[other]] - sm.xb[nb.idx[other]]).T)
+                gap = min(gap, float(d.min()) / d0)
+            ts.append(sm.time)
+            ys.append(sm.body_pos[:, 1].copy())
+        max_omega = max(max_omega, float(np.max(np.abs(sm.body_omega))))
+
+    t0 = time.perf_counter()
+    try:
+        sim.run(t_end, callback=check)
+    except SimulationError as e:
+        res.error = str(e)
+    res.wall_seconds = time.perf_counter() - t0
+    res.steps = sim.step_count
+    res.fluid_inside, res.min_body_gap, res.max_omega = inside, gap, max_omega
+    res.final_y = sim.body_pos[:, 1].copy()
+    res.final_speed = np.hypot(*sim.body_vel.T)
+    res.level = still_water_level(sim, W)
+    # the heavy circle resting on the floor: its centre one radius above the true floor
+    res.floor_y = np.array([0.5 * s if r >= 1.0 else math.nan for r in ratios])
+    res.time, res.body_y = np.array(ts), np.array(ys)
+    return res
+
+
+def plot_crowd(res: CrowdResult, path) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for b, r in enumerate(res.ratios):
+        if res.body_y.size:
+            ax.plot(res.time, res.body_y[:, b], label=f"ratio {r:g}")
+    if math.isfinite(res.level):
+        ax.axhline(res.level, color="k", lw=0.8, ls="--", label="still-water level")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("body centre height (m)")
+    ax.set_title("Five bodies at once (two dropped in)")
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def _inside_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:

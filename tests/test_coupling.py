@@ -7,7 +7,7 @@ import pytest
 
 from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
 from sph_gym.rigid import Body, Oscillation
-from sph_gym.validation_coupling import MOMENTUM_TOL, momentum, resting
+from sph_gym.validation_coupling import MOMENTUM_TOL, archimedes, momentum, resting
 
 
 @pytest.fixture(scope="module")
@@ -133,3 +133,15 @@ def test_save_restore_with_bodies_continues_bit_identically(tmp_path):
     assert np.array_equal(resumed.positions, straight.positions)
     assert np.array_equal(resumed.body_pos, straight.body_pos)
     assert np.array_equal(resumed.body_omega, straight.body_omega)
+
+
+@pytest.mark.parametrize("shape,ratio", [("box", 0.3), ("box", 0.8), ("circle", 0.5),
+                                         ("circle", 0.3)])
+def test_archimedes_submerged_fraction(shape, ratio):
+    """20 particles across the body: settled, the submerged fraction is the density ratio
+    within 5 %, and it neither bobs nor drifts."""
+    res = archimedes(shape, ratio, spacing=0.005, settle_time=1.6)
+    assert res.error is None, res.error
+    assert res.mean_fraction == pytest.approx(ratio, rel=0.05), res.mean_fraction
+    assert res.amplitude < 0.02, res.amplitude
+    assert res.drift < 0.02, res.drift

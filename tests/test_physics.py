@@ -68,6 +68,49 @@ def test_kernel_zero_beyond_support():
         kernel_w(np.array([0.5 * h + 1e-12]), h)[0], rel=1e-9)
 
 
+# ---------------------------------------------------------------------------- viscosity
+def _viscous_eigenvalue_bound(h_over_dx: float = 2.0) -> float:
+    """Largest |lambda| (in nu / h^2) of the SPH Laplacian of sph_gym.fluid on an infinite
+    square lattice, over all Fourier modes v_i = e exp(i k . x_i) and polarisations:
+    a_i = 8 nu V sum_j (1 - cos(k . x_ij)) (e . x_ij) gradW_ij / (|x_ij|^2 + 0.01 h^2)."""
+    dx, h = 1.0, h_over_dx
+    r = np.arange(-3, 4, dtype=float)
+    X, Y = np.meshgrid(r, r)
+    x = np.stack([X.ravel(), Y.ravel()], axis=1) * dx
+    d = np.hypot(*x.T)
+    x, d = x[(d > 0) & (d < h)], d[(d > 0) & (d < h)]
+    g = kernel_grad(x, h)  # = x * (dW/dr) / r
+    best = 0.0
+    for kx in np.linspace(0.0, np.pi, 33):
+        for ky in np.linspace(0.0, np.pi, 33):
+            c = (1.0 - np.cos(x @ np.array([kx, ky]))) / (d * d + 0.01 * h * h)
+            M = 8.0 * dx * dx * np.einsum("n,ni,nj->ij", c, x, g)
+            best = max(best, -float(np.linalg.eigvalsh(0.5 * (M + M.T)).min()))
+    return best * h * h / (dx * dx)  # lambda h^2 / nu
+
+
+def test_viscous_time_step_is_below_the_stability_limit():
+    """Explicit viscosity is stable for dt <= 2 / |lambda_max|; the simulation's viscous
+    time step (VISCOUS_CFL h^2 / nu) must stay below it with a margin."""
+    from sph_gym.simulation import VISCOUS_CFL
+
+    limit = 2.0 / _viscous_eigenvalue_bound()
+    assert 0.035 < limit < 0.042, limit  # 0.0382: the analysis itself is pinned
+    assert VISCOUS_CFL <= 0.85 * limit, (VISCOUS_CFL, limit)
+
+
+def test_still_fluid_without_gravity_stays_still():
+    """A viscous fluid without gravity at the viscous time-step limit: the lattice's small
+    start-up motion must decay or stay, not grow (it grew 30x in 50 steps at 0.05 h^2/nu)."""
+    scene = Scene(spacing=0.01, tank=Tank(lo=(-0.2, 0.0), hi=(0.2, 0.4)),
+                  blocks=[FluidBlock(lo=(-0.2, 0.0), hi=(0.2, 0.2))], gravity=(0.0, 0.0),
+                  solver=Solver(dt_max=2e-3))
+    sim = Simulation(scene)
+    speeds = [sim.step().max_speed for _ in range(150)]
+    assert sim.dt < 1.9e-3, "the viscous limit must set the time step here"
+    assert max(speeds[50:]) <= 1.5 * max(speeds[:10]), (max(speeds[:10]), max(speeds[50:]))
+
+
 # ------------------------------------------------------------------------- neighbours
 def _check_neighbors(queries, sources, h, lo, hi):
     grid = Grid.covering(lo, hi, h)

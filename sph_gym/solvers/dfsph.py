@@ -18,6 +18,15 @@ stable. Warm start (as in SPlisHSPlasH, TimeStepDFSPH.cpp): the sum K of a solve
 increments is kept for the next step, which applies it first to the particles it finds
 compressed (all of K for the density solve, half of it for the divergence solve). Iteration
 loops run in compiled code: one call per solve.
+
+Dynamic rigid bodies are coupled strongly: each increment's reaction on a body (Akinci
+2012, eq. 10, with the mirrored pressure) changes the body's velocity inside the iteration,
+so the fluid's next density prediction sees the body give way, as in the interlinked
+solvers of Gissler et al., "Interlinked SPH Pressure Solvers for Strong Fluid-Rigid
+Coupling", ACM TOG 38(1), 2019. Treating the body as a fixed wall during the solve and
+applying the reaction afterwards (weak coupling) launches light bodies out of the water:
+the fluid pushes as if the body had infinite mass (measured: a box of density ratio 0.3
+floated at a submerged fraction of 0.10 and bobbed by 0.12).
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..coupling import push_bodies
 from ..fluid import apply_pressure, density_rate
 
 # a 2D particle with a full neighbourhood has about 13 neighbours at h = 2 dx; fewer than
@@ -58,12 +68,19 @@ def _serial_mean(a):
 
 @njit(cache=True)
 def solve(mode, warm, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, v, vb,
-          rho_hat, alpha, n_nb, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa, res):
+          rho_hat, alpha, n_nb, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa, res,
+          pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia, J, L,
+          dynamic_particles):
     """One DFSPH solve (mode 0 constant density, 1 divergence-free), warm-started from
     ``K`` (last step's increments), which it replaces by this step's. Adds the applied
-    pressure impulse into ``kappa_impulse``. Returns (iterations, final mean error)."""
+    pressure impulse into ``kappa_impulse``. Dynamic bodies are coupled strongly: the
+    reaction of every increment (on the fluid-body pairs ``pair_i, pair_s``, see
+    sph_gym.coupling.push_bodies) changes their velocities ``vel, omega`` and their
+    particles' ``vb`` before the next density prediction. Returns (iterations, final
+    mean error)."""
     scale = dt if mode == 0 else 1.0
     n = K.shape[0]
+    mass_mirror = mass * mirror
     # warm start where the fluid is predicted to be compressed
     density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, rate)
     _residual(rate, rho_hat, alpha, n_nb, dt, mode, kappa, res)
@@ -74,6 +91,8 @@ def solve(mode, warm, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, m
         K[i] = 0.0
     apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa, scale,
                    v)
+    push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb, pos,
+                vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
     it = 0
     while True:
         density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, rate)
@@ -83,6 +102,8 @@ def solve(mode, warm, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, m
             return it, err
         apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa,
                        scale, v)
+        push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb,
+                    pos, vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
         for i in range(n):
             K[i] += kappa[i]
             kappa_impulse[i] += scale * kappa[i]
@@ -93,6 +114,7 @@ class DFSPH:
     """The default solver. ``settings`` is a :class:`sph_gym.scene.Solver`."""
 
     name = "dfsph"
+    couples_bodies = True  # moves dynamic bodies inside its iterations
 
     def __init__(self, settings, n: int):
         self.settings = settings
@@ -104,12 +126,14 @@ class DFSPH:
 
     def _solve(self, mode, ctx, dt, eta, K):
         s = self.settings
-        ff, fb = ctx.ff, ctx.fb
+        ff, fb, c = ctx.ff, ctx.fb, ctx.coupling
         it, err = solve(mode, s.warm_start, ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw,
                         ctx.V, ctx.Vb, ctx.mirror,
                         ctx.v, ctx.vb, ctx.rho_hat, ctx.alpha, ctx.n_neighbors, dt, eta,
                         s.min_iterations, s.max_iterations, K, ctx.kappa_impulse, self._rate,
-                        self._kappa, self._res)
+                        self._kappa, self._res, c.pair_i, c.pair_s, c.mass, c.body_of, c.xb,
+                        c.pos, c.vel, c.omega, c.inv_mass, c.inv_inertia, c.J, c.L,
+                        c.dynamic_particles)
         return int(it), float(err)
 
     def state(self) -> dict[str, np.ndarray]:

@@ -31,6 +31,7 @@ class WCSPH:
     """Reference solver: simple, needs small time steps."""
 
     name = "wcsph"
+    couples_bodies = False  # the simulation applies the reaction after the step
 
     def __init__(self, settings, n: int):
         self.settings = settings
