@@ -21,6 +21,7 @@ sampled with spacing at most ``spacing`` (a gap would let fluid through).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -146,6 +147,7 @@ def wall_density(distance: float, spacing: float, h: float) -> float:
     return total
 
 
+@functools.lru_cache(maxsize=256)  # a pure function of two floats, asked for every step
 def wall_rest_distance(spacing: float, h: float) -> float:
     """Distance from a straight Akinci wall at which the first fluid row has rest density
     (bisection on :func:`wall_density`)."""

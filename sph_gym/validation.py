@@ -81,6 +81,7 @@ QUICK = {
        for shape in ("box", "circle") for ratio in (0.3, 0.7)},
     "momentum": dict(spacing=0.025),
     "resting": dict(spacing=0.025, t_end=2.0),
+    "crowd": dict(spacing=0.025, t_end=5.0),
 }
 FULL = {
     "hydrostatic_dfsph": dict(method="dfsph", spacing=0.0125, settle_time=6.0, dt_max=5e-4,
@@ -93,6 +94,7 @@ FULL = {
        for shape in ("box", "circle") for ratio in (0.3, 0.7)},
     "momentum": dict(spacing=0.0125),
     "resting": dict(spacing=0.0125, t_end=3.0),
+    "crowd": dict(spacing=0.0125, t_end=20.0),
 }
 
 
@@ -616,6 +618,8 @@ CHECKS = {
                  "Momentum of body and fluid, Newton's third law"),
     "resting": (_coupling("resting"), _coupling("plot_resting"),
                 "Heavy body sinking to rest on the floor"),
+    "crowd": (_coupling("crowd"), _coupling("plot_crowd"),
+              "Five bodies at once for a long run, two of them dropped in"),
 }
 
 
@@ -669,6 +673,19 @@ def _describe(name: str, res) -> str:
                 "contact distance (twice the boundary layer depth: 1 when the true surfaces "
                 "touch), over every step; fluid particles inside the body's outline are "
                 "counted after every step.")
+    if name == "crowd":
+        return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), a tank 1.2 m "
+                "wide filled 0.4 m deep, five 0.1 m bodies: boxes of density ratio 0.1 and "
+                "0.8 (the latter touching the right wall) and a circle of 0.5 afloat, a "
+                "circle of 3 and a tilted box of 0.3 dropped from 0.3 and 0.5 m above the "
+                f"water, {res.t_end:g} s in {res.steps} steps ({res.wall_seconds:.1f} s "
+                "wall). A fluid particle whose centre is inside a body's outline is counted "
+                "and its depth below the surface measured every step: a lone droplet "
+                "resting on a body (it has no fluid neighbours, so it sinks until the body's "
+                "particles alone give it rest density) sits up to about a quarter of dx "
+                "inside; leaking through would take it to the boundary layer, 0.61 dx "
+                "behind the surface. Solids: the closest particles of two different solids, every 10 "
+                "steps, over the contact distance.")
     return f"dx = {res.spacing:g} m, h = {res.h:g} m"
 
 

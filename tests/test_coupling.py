@@ -7,7 +7,7 @@ import pytest
 
 from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
 from sph_gym.rigid import Body, Oscillation
-from sph_gym.validation_coupling import MOMENTUM_TOL, archimedes, momentum, resting
+from sph_gym.validation_coupling import MOMENTUM_TOL, archimedes, crowd, momentum, resting
 
 
 @pytest.fixture(scope="module")
@@ -145,3 +145,19 @@ def test_archimedes_submerged_fraction(shape, ratio):
     assert res.mean_fraction == pytest.approx(ratio, rel=0.05), res.mean_fraction
     assert res.amplitude < 0.02, res.amplitude
     assert res.drift < 0.02, res.drift
+
+
+def test_crowd_of_bodies_light_heavy_dropped_touching():
+    """Five bodies (density ratios 0.1 to 3), two dropped in, one touching a wall: stable,
+    no fluid through a surface, no solid inside another, floaters afloat, the heavy one
+    on the floor, no energy growth. 5 s here; 20 s at dx = 0.0125 under -m slow."""
+    res = crowd(spacing=0.025, t_end=5.0)
+    failed = [f"{m.quantity}: {m.value_text()}" for m in res.measures() if m.passed is False]
+    assert not failed, failed
+
+
+@pytest.mark.slow
+def test_crowd_twenty_seconds():
+    res = crowd(spacing=0.0125, t_end=20.0)
+    failed = [f"{m.quantity}: {m.value_text()}" for m in res.measures() if m.passed is False]
+    assert not failed, failed
