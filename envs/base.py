@@ -1,0 +1,393 @@
+"""Shared machinery of the sph-gym environments: one :class:`SphEnv` base class.
+
+The base class owns the :class:`sph_gym.Simulation`, the constant control rate (each env step
+runs the simulation to ``t + control_period``, over however many CFL substeps the solver
+takes), the settled start state, seeding, rendering and the plumbing of observation, reward
+and episode end. The physics knows nothing about rewards; a task subclass says what the
+scene is, how an action becomes forces, what the agent observes and what it is paid:
+
+    _build_scene()            -> Scene (settled once per env, then copied per reset)
+    _settle_control(sim)      forces held while settling (e.g. keep a float upright)
+    _randomize(sim)           per-episode randomness, from self.np_random only
+    _apply_action(sim, a)     a in [-1, 1]^n -> physical forces (N, N m per metre of depth)
+    _get_body_obs()           -> float32 vector, O(1)
+    _get_rew(action)          -> (reward, {term: value})
+    _get_terminated()         -> bool
+    _density_window()         -> (lo, hi) world rectangle of the density grid
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sph_gym import Scene, Simulation, SimulationError, Solver
+from sph_gym.boundary import wall_rest_distance
+from sph_gym.rigid import Oscillation
+
+BODY_OBS_BOUND = 10.0  # the body vector is clipped to +-this (it is O(1) in normal play)
+DENSITY_OBS_MAX = 2.0  # density grid: fraction of rest density, clipped to [0, this]
+
+
+def default_solver() -> Solver:
+    """Solver settings for fast training at coarse spacing (measured, see envs/bench.py):
+    dt_max 0.01 s; the pressure term of the CFL condition at 0.8 (at 0 the time step
+    reaches dt_max and the water's bottom rows never settle: 0.3 m/s jitter at rest; at 0.8
+    the fluid settles to ~0.02 m/s with ~7.7 substeps per 0.05 s); 1 % mean compression,
+    reached in 2-4 DFSPH iterations instead of 10-20 at 0.1 %."""
+    return Solver(dt_max=0.01, pressure_cfl=0.8, max_density_error=0.01,
+                  max_divergence_error=0.01)
+
+
+# ------------------------------------------------------------------------- validation
+
+def check_number(name: str, value, lo=None, hi=None, lo_open=False, integer=False):
+    """A finite number within [lo, hi] (lo open if asked), or a ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if integer and v != int(v):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    bad_lo = lo is not None and (v <= lo if lo_open else v < lo)
+    bad_hi = hi is not None and v > hi
+    if bad_lo or bad_hi:
+        left = "(" if lo_open else "["
+        raise ValueError(f"{name} must be in {left}{lo if lo is not None else '-inf'}, "
+                         f"{hi if hi is not None else 'inf'}], got {value!r}")
+    return int(v) if integer else v
+
+
+def check_range(name: str, value, lo=None, hi=None, lo_open=False) -> tuple[float, float]:
+    """A pair (a, b) with a <= b, both within [lo, hi]."""
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (low, high), got {value!r}") from None
+    a = check_number(f"{name}[0]", a, lo, hi, lo_open)
+    b = check_number(f"{name}[1]", b, lo, hi, lo_open)
+    if a > b:
+        raise ValueError(f"{name} must be (low, high) with low <= high, got {value!r}")
+    return a, b
+
+
+def check_shape(name: str, value) -> tuple[int, int]:
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (rows, columns), got {value!r}") from None
+    return (check_number(f"{name}[0]", a, 1, 256, integer=True),
+            check_number(f"{name}[1]", b, 1, 256, integer=True))
+
+
+def check_solver(solver) -> Solver:
+    """None (the default), a Solver or a dict of Solver fields."""
+    if solver is None:
+        return default_solver()
+    if isinstance(solver, dict):
+        names = {f.name for f in dataclasses.fields(Solver)}
+        unknown = sorted(set(solver) - names)
+        if unknown:
+            raise ValueError(f"unknown solver key(s) {unknown}; allowed: {sorted(names)}")
+        solver = dataclasses.replace(default_solver(), **solver)
+    if not isinstance(solver, Solver):
+        raise ValueError(f"solver must be None, a sph_gym.Solver or a dict of its fields, "
+                         f"got {type(solver).__name__}")
+    try:
+        solver.validate()
+    except ValueError as e:
+        raise ValueError(f"solver: {e}") from None
+    return solver
+
+
+def reject_unknown(cls, unknown: dict) -> None:
+    """Unknown keyword arguments: a ValueError listing the allowed ones."""
+    if unknown:
+        allowed = [p for p in inspect.signature(cls.__init__).parameters
+                   if p not in ("self", "unknown")]
+        raise ValueError(f"{cls.__name__}: unknown keyword argument(s) {sorted(unknown)}; "
+                         f"allowed: {allowed}")
+
+
+# ------------------------------------------------------------------------- helpers
+
+@dataclasses.dataclass
+class WaveMaker:
+    """Prescribed motion of a wave-maker body that starts at ``start`` (s): before it, at
+    rest; after it, an :class:`sph_gym.rigid.Oscillation` of ``t - start`` (ramped)."""
+
+    oscillation: Oscillation = dataclasses.field(default_factory=Oscillation)
+    start: float = 0.0
+
+    def __call__(self, t: float):
+        if t <= self.start:
+            return np.zeros(2), 0.0, np.zeros(2), 0.0
+        return self.oscillation(t - self.start)
+
+
+def density_grid(positions: np.ndarray, lo, hi, shape: tuple[int, int],
+                 spacing: float) -> np.ndarray:
+    """Fluid density on a (rows, columns) grid over the world rectangle [lo, hi], as a
+    fraction of rest density: particles deposited with cloud-in-cell (bilinear) weights,
+    each carrying its rest area spacing^2. Row 0 is the bottom row."""
+    ny, nx = shape
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    cell = (hi - lo) / np.array([nx, ny])
+    g = (positions - lo) / cell - 0.5  # cell-centred coordinates
+    i0 = np.floor(g).astype(np.int64)
+    f = g - i0
+    grid = np.zeros((ny + 2, nx + 2))  # one ghost cell each side, dropped
+    for dx_, dy_ in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        ix = np.clip(i0[:, 0] + dx_ + 1, 0, nx + 1)
+        iy = np.clip(i0[:, 1] + dy_ + 1, 0, ny + 1)
+        w = (f[:, 0] if dx_ else 1.0 - f[:, 0]) * (f[:, 1] if dy_ else 1.0 - f[:, 1])
+        np.add.at(grid, (iy, ix), w)
+    out = grid[1:-1, 1:-1] * (spacing * spacing / (cell[0] * cell[1]))
+    return np.clip(out, 0.0, DENSITY_OBS_MAX).astype(np.float32)
+
+
+def body_polygon(sim: Simulation, b: int, part: int = 0) -> np.ndarray:
+    """World vertices of part ``part`` of body ``b`` at the body's current pose."""
+    outline = sim.bodies[b].parts[part].outline()
+    c, s = math.cos(sim.body_angle[b]), math.sin(sim.body_angle[b])
+    r = outline - sim.body_pos0[b]
+    return sim.body_pos[b] + np.stack([c * r[:, 0] - s * r[:, 1], s * r[:, 0] + c * r[:, 1]], 1)
+
+
+def wrap_angle(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+# ------------------------------------------------------------------------- base class
+
+class SphEnv(gym.Env):
+    """Base class of the sph-gym environments (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+
+    # physical time the fluid is left to settle under gravity before the state is cached
+    settle_time: float = 1.0
+    gravity_ramp: float = 0.3
+
+    def __init__(self, *, spacing: float, control_period: float, solver, grid_shape,
+                 render_mode: str | None, render_size, n_actions: int):
+        self.spacing = check_number("spacing", spacing, 0.005, 0.1)
+        self.control_period = check_number("control_period", control_period, 0.001, 1.0)
+        self.solver = check_solver(solver)
+        self.grid_shape = check_shape("grid_shape", grid_shape)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        try:
+            w, h = render_size
+        except (TypeError, ValueError):
+            raise ValueError(f"render_size must be (width, height), got {render_size!r}") \
+                from None
+        self.render_size = (check_number("render_size[0]", w, 16, 4096, integer=True),
+                            check_number("render_size[1]", h, 16, 4096, integer=True))
+        # derived from the control period, per instance (never frozen in the class)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_period}
+
+        self.action_space = spaces.Box(-1.0, 1.0, (n_actions,), dtype=np.float32)
+        self.observation_space = spaces.Dict({
+            "body": spaces.Box(-BODY_OBS_BOUND, BODY_OBS_BOUND, (self.n_body_obs,),
+                               dtype=np.float32),
+            "density": spaces.Box(0.0, DENSITY_OBS_MAX, self.grid_shape, dtype=np.float32),
+        })
+        self.sim: Simulation | None = None
+        self._snapshot: dict[str, Any] | None = None
+        self._last_obs = None
+        self._needs_reset = True
+        self._window = None
+
+    # ---- what a task provides ---------------------------------------------------------
+    n_body_obs: int = 0
+
+    def _build_scene(self) -> Scene:
+        raise NotImplementedError
+
+    def _settle_control(self, sim: Simulation) -> None:
+        """Forces held during one control period of settling (default: none)."""
+
+    def _randomize(self, sim: Simulation) -> None:
+        raise NotImplementedError
+
+    def _apply_action(self, sim: Simulation, action: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _get_body_obs(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _get_rew(self, action: np.ndarray) -> tuple[float, dict[str, float]]:
+        raise NotImplementedError
+
+    def _get_terminated(self) -> bool:
+        return False
+
+    def _density_window(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _render_extras(self) -> tuple[list, list]:
+        """Extra (polygons, colours) drawn on top, e.g. a target marker."""
+        return [], []
+
+    def _render_bounds(self):
+        t = self.sim.scene.tank
+        return ((t.lo[0], t.hi[0]), (t.lo[1], t.hi[1]))
+
+    # ---- the simulation ---------------------------------------------------------------
+    def _scene(self) -> Scene:
+        scene = self._build_scene()
+        scene.solver = self.solver
+        scene.gravity_ramp = self.gravity_ramp
+        # Pin the boundary depth: Scene.boundary_depth recomputes it (a Python loop, ~2 ms)
+        # at every access when boundary_offset is None, and the contact pass reads it each
+        # substep. The value is the one it would compute.
+        if scene.boundary_offset is None:
+            scene.boundary_offset = wall_rest_distance(scene.spacing, scene.h) \
+                / scene.spacing - 0.5
+        return scene
+
+    def _settle(self) -> None:
+        """Build the scene, let it settle once, and keep its state for every reset."""
+        sim = Simulation(self._scene())
+        while sim.time < self.settle_time - 1e-9:
+            self._settle_control(sim)
+            sim.run(sim.time + self.control_period)
+        sim.clear_forces()
+        self.sim = sim
+        self._snapshot = self._save_state(sim)
+
+    @staticmethod
+    def _save_state(sim: Simulation) -> dict[str, Any]:
+        state = {k: getattr(sim, k).copy() for k in Simulation._STATE}
+        state["solver"] = {k: a.copy() for k, a in sim.solver.state().items()}
+        state["scalars"] = (sim.time, sim.step_count, sim.dt, sim.pressure_peak)
+        return state
+
+    @staticmethod
+    def _restore_state(sim: Simulation, state: dict[str, Any]) -> None:
+        for k in Simulation._STATE:
+            getattr(sim, k)[...] = state[k]
+        for k, a in sim.solver.state().items():
+            a[...] = state["solver"][k]
+        sim.time, sim.step_count, sim.dt, sim.pressure_peak = state["scalars"]
+        sim.last_info = None
+
+    # ---- Gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if self._snapshot is None:
+            self._settle()
+        self._restore_state(self.sim, self._snapshot)
+        self.sim.clear_forces()
+        self._randomize(self.sim)
+        self._needs_reset = False
+        self._episode_start = self.sim.time
+        obs = self._get_obs()
+        self._last_obs = obs
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._reset_info()
+
+    def _reset_info(self) -> dict[str, Any]:
+        return {}
+
+    def _check_action(self, action) -> np.ndarray:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be an array of shape {self.action_space.shape} "
+                             f"in [-1, 1], got {action!r}") from None
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got shape "
+                             f"{a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (at the start, or after the "
+                               "episode terminated)")
+        a = self._check_action(action)
+        self._apply_action(self.sim, a)
+        n0 = self.sim.step_count
+        try:
+            self.sim.run(self.sim.time + self.control_period)
+        except SimulationError as e:
+            # the state is no longer valid: end the episode on the last valid observation
+            self._needs_reset = True
+            info = {"diverged": True, "message": str(e)}
+            return self._last_obs, 0.0, True, False, info
+        obs = self._get_obs()
+        reward, terms = self._get_rew(a)
+        terminated = bool(self._get_terminated())
+        info = {**terms, "diverged": False, "substeps": self.sim.step_count - n0}
+        info.update(self._step_info())
+        self._last_obs = obs
+        if terminated:
+            self._needs_reset = True
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), terminated, False, info
+
+    def _step_info(self) -> dict[str, Any]:
+        return {}
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        body = np.clip(self._get_body_obs(), -BODY_OBS_BOUND, BODY_OBS_BOUND)
+        lo, hi = self._density_window()
+        dens = density_grid(self.sim.positions, lo, hi, self.grid_shape, self.spacing)
+        return {"body": body.astype(np.float32), "density": dens}
+
+    # ---- rendering --------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass "
+                            "render_mode='rgb_array' or 'human' to the constructor")
+            return None
+        frame = self._render_frame()
+        if self.render_mode == "rgb_array":
+            return frame
+        from sph_gym.render import show_frame  # imports pygame (the "human" extra)
+
+        self._window = show_frame(frame, self._window)
+        return None
+
+    def _render_frame(self) -> np.ndarray:
+        from sph_gym.render import render_frame
+
+        if self.sim is None:
+            self._settle()
+        sim = self.sim
+        polys = [body_polygon(sim, b, p) for b in range(sim.n_bodies)
+                 for p in range(len(sim.bodies[b].parts))]
+        colors = [self._body_color(b) for b in range(sim.n_bodies)
+                  for _ in sim.bodies[b].parts]
+        extra_polys, extra_colors = self._render_extras()
+        return render_frame(sim.positions, None, bounds=self._render_bounds(),
+                            size=self.render_size, spacing=self.spacing,
+                            boundary_positions=sim.boundary_positions[
+                                :sim.first_body_particle],
+                            polygons=polys + extra_polys, polygon_colors=colors + extra_colors,
+                            text=f"t = {sim.time - getattr(self, '_episode_start', 0.0):.2f} s")
+
+    def _body_color(self, b: int) -> tuple[int, int, int]:
+        return (196, 120, 52) if self.sim.body_kind[b] == 0 else (120, 120, 140)
+
+    def close(self):
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            self._window = None
