@@ -78,6 +78,16 @@ def check_range(name: str, value, lo=None, hi=None, lo_open=False) -> tuple[floa
     return a, b
 
 
+def check_pair(name: str, value, lo, hi) -> tuple[float, float]:
+    """A pair (width, height) of numbers, each in (lo, hi]."""
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (width, height), got {value!r}") from None
+    return (check_number(f"{name}[0]", a, lo, hi, lo_open=True),
+            check_number(f"{name}[1]", b, lo, hi, lo_open=True))
+
+
 def check_shape(name: str, value) -> tuple[int, int]:
     try:
         a, b = value

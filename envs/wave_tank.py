@@ -10,7 +10,7 @@ import numpy as np
 from sph_gym import Box, FluidBlock, Scene, Tank
 from sph_gym.rigid import Body, Oscillation
 
-from .base import SphEnv, WaveMaker, check_number, check_range, wrap_angle
+from .base import SphEnv, WaveMaker, check_number, check_pair, check_range, wrap_angle
 
 PADDLE, FLOAT = 0, 1  # body indices
 
@@ -26,10 +26,10 @@ class WaveTankEnv(SphEnv):
 
     def __init__(self, *, tank_size, water_depth, float_size, float_density, float_x,
                  wave_amplitude_range, wave_period_range, **base):
-        tw, th = _pair("tank_size", tank_size, 0.3, 10.0)
+        tw, th = check_pair("tank_size", tank_size, 0.3, 10.0)
         self.tank_size = (tw, th)
         self.water_depth = check_number("water_depth", water_depth, 0.05, 0.8 * th)
-        fw, fh = _pair("float_size", float_size, 0.02, 0.5 * tw)
+        fw, fh = check_pair("float_size", float_size, 0.02, 0.5 * tw)
         self.float_size = (fw, fh)
         self.float_density = check_number("float_density", float_density, 50.0, 950.0)
         self.float_x = check_number("float_x", float_x, 0.3, 0.9)
@@ -112,11 +112,3 @@ class WaveTankEnv(SphEnv):
     def _reset_info(self):
         return {"wave_amplitude": self.wave_amplitude, "wave_period": self.wave_period}
 
-
-def _pair(name, value, lo, hi) -> tuple[float, float]:
-    try:
-        a, b = value
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (width, height), got {value!r}") from None
-    return (check_number(f"{name}[0]", a, lo, hi, lo_open=True),
-            check_number(f"{name}[1]", b, lo, hi, lo_open=True))
