@@ -211,7 +211,9 @@ class SphEnv(gym.Env):
         self.observation_space = spaces.Dict({
             "body": spaces.Box(-BODY_OBS_BOUND, BODY_OBS_BOUND, (self.n_body_obs,),
                                dtype=np.float32),
-            "density": spaces.Box(0.0, DENSITY_OBS_MAX, self.grid_shape, dtype=np.float32),
+            # flat, row-major: SB3 warns about (and flattens) 2D non-image observations
+            "density": spaces.Box(0.0, DENSITY_OBS_MAX, (self.grid_shape[0] * self.grid_shape[1],),
+                                  dtype=np.float32),
         })
         self.sim: Simulation | None = None
         self._snapshot: dict[str, Any] | None = None
@@ -252,7 +254,8 @@ class SphEnv(gym.Env):
 
     def _render_bounds(self):
         t = self.sim.scene.tank
-        return ((t.lo[0], t.hi[0]), (t.lo[1], t.hi[1]))
+        m = 1.5 * self.spacing  # the walls' particles lie just outside the tank
+        return ((t.lo[0] - m, t.hi[0] + m), (t.lo[1] - m, t.hi[1] + m))
 
     # ---- the simulation ---------------------------------------------------------------
     def _scene(self) -> Scene:
@@ -358,7 +361,7 @@ class SphEnv(gym.Env):
         body = np.clip(self._get_body_obs(), -BODY_OBS_BOUND, BODY_OBS_BOUND)
         lo, hi = self._density_window()
         dens = density_grid(self.sim.positions, lo, hi, self.grid_shape, self.spacing)
-        return {"body": body.astype(np.float32), "density": dens}
+        return {"body": body.astype(np.float32), "density": dens.ravel()}
 
     # ---- rendering --------------------------------------------------------------------
     def render(self):

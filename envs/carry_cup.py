@@ -73,7 +73,8 @@ class CarryCupEnv(SphEnv, EzPickle):
     | 7   | target x minus x of the centre of mass        | / 0.5 m                |
     | 8   | fraction of the water still in the cup        |                        |
 
-    `"density"`: `Box(0, 2, grid_shape)`: fluid density as a fraction of the rest density
+    `"density"`: `Box(0, 2, (rows * columns,))`, a flattened row-major grid (reshape it to
+    `env.unwrapped.grid_shape`): fluid density as a fraction of the rest density
     on a grid over a window that follows the cup (`density_window` = (width, height) m,
     centred on the cup in x, from the floor up; row 0 is the bottom), so the sloshing shows.
 

@@ -40,8 +40,8 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
     | 6   | angular velocity                             | / 5 rad/s               |
     | 7   | target x minus x of the centre of mass       | / `tolerance`, clipped  |
 
-    `"density"`: `Box(0, 2, grid_shape)`: fluid density over the tank as a fraction of the
-    rest density (see FloatUpright-v0).
+    `"density"`: `Box(0, 2, (rows * columns,))`: the flattened grid of fluid density over
+    the tank as a fraction of the rest density (see FloatUpright-v0).
 
     ## Rewards
     Per step, each term also in `info`:

@@ -46,7 +46,8 @@ class FloatUprightEnv(WaveTankEnv, EzPickle):
     | 5   | cosine of the tilt angle                     |                         |
     | 6   | angular velocity                             | / 5 rad/s               |
 
-    `"density"`: `Box(0, 2, grid_shape)`: fluid density over the whole tank on a grid of
+    `"density"`: `Box(0, 2, (rows * columns,))`, a flattened row-major grid (reshape it to
+    `env.unwrapped.grid_shape`): fluid density over the whole tank on a grid of
     `grid_shape` = (rows, columns) cells, as a fraction of the rest density (cloud-in-cell
     deposition of the particles; 1 is full, 0 is air; row 0 is the bottom). It shows the
     waves coming.

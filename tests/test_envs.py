@@ -1,0 +1,295 @@
+"""Conformance and task checks of the Gymnasium environments (envs/)."""
+
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
+from envs import ENV_IDS
+
+pytestmark = pytest.mark.filterwarnings("error")
+
+
+@pytest.fixture(scope="module", params=ENV_IDS)
+def env_id(request):
+    return request.param
+
+
+def _make(env_id, **kw):
+    return gym.make(env_id, **kw)
+
+
+# ---- conformance ------------------------------------------------------------------------
+
+def test_gymnasium_check_env_no_warnings(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    env = _make(env_id).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_sb3_check_env_no_warnings(env_id):
+    from stable_baselines3.common.env_checker import check_env
+
+    env = _make(env_id).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, warn=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_make_in_fresh_interpreter():
+    code = ("import gymnasium; e = gymnasium.make('envs:SphGym/FloatUpright-v0'); "
+            "o, _ = e.reset(seed=0); print(e.spec.max_episode_steps, o['density'].shape)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split() == ["200", "(128,)"]
+
+
+def test_spaces_and_info(env_id):
+    env = _make(env_id)
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    assert obs["body"].dtype == np.float32 and obs["density"].dtype == np.float32
+    obs, r, term, trunc, info = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs)
+    assert isinstance(r, float)
+    terms = {k: v for k, v in info.items() if k.startswith("reward_")}
+    assert terms and abs(sum(terms.values()) - r) < 1e-9
+    assert info["diverged"] is False and info["substeps"] >= 1
+    u = env.unwrapped
+    assert u.metadata["render_fps"] == pytest.approx(1.0 / u.control_period)
+
+
+def _rollout(env_id, seed, n=15, **kw):
+    env = _make(env_id, **kw)
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    traj = [obs["body"].copy(), obs["density"].copy()]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        traj += [obs["body"].copy(), obs["density"].copy(), np.array([r])]
+        if term or trunc:
+            break
+    return traj
+
+
+def test_seeded_determinism(env_id):
+    a, b = _rollout(env_id, 3), _rollout(env_id, 3)
+    assert len(a) == len(b)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    c = _rollout(env_id, 4)
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=False))
+
+
+def test_seeds_draw_different_episodes():
+    env = _make("SphGym/FloatUpright-v0")
+    infos = [env.reset(seed=s)[1] for s in range(3)]
+    assert len({i["wave_amplitude"] for i in infos}) == 3
+    assert len({i["wave_period"] for i in infos}) == 3
+    env = _make("SphGym/FloatToTarget-v0")
+    assert len({env.reset(seed=s)[1]["target"] for s in range(3)}) == 3
+
+
+def test_reset_is_cheap_and_repeatable():
+    env = _make("SphGym/FloatUpright-v0").unwrapped
+    o1, _ = env.reset(seed=5)
+    for _ in range(3):
+        env.step(np.full(2, 0.5, np.float32))
+    o2, _ = env.reset(seed=5)
+    assert np.array_equal(o1["body"], o2["body"]) and np.array_equal(o1["density"],
+                                                                      o2["density"])
+
+
+def test_pickle(env_id):
+    env = _make(env_id).unwrapped
+    env2 = pickle.loads(pickle.dumps(env))
+    assert env2.observation_space == env.observation_space
+
+
+def test_make_vec():
+    vec = gym.make_vec("SphGym/FloatUpright-v0", num_envs=2, vectorization_mode="sync")
+    obs, _ = vec.reset(seed=0)
+    assert obs["body"].shape == (2, 7) and obs["density"].shape == (2, 128)
+    obs, r, term, trunc, info = vec.step(vec.action_space.sample())
+    assert r.shape == (2,)
+    vec.close()
+
+
+def test_sb3_subproc_vec_env():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    vec = make_vec_env("envs:SphGym/CarryCup-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
+                       vec_env_kwargs={"start_method": "spawn"})
+    obs = vec.reset()
+    assert obs["body"].shape == (2, 9)
+    obs, r, done, info = vec.step(np.zeros((2, 1), np.float32))
+    assert r.shape == (2,)
+    vec.close()
+
+
+# ---- rendering ------------------------------------------------------------------------
+
+def test_rgb_array_frame(env_id):
+    env = _make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    w, h = env.unwrapped.render_size
+    assert frame.shape == (h, w, 3) and frame.dtype == np.uint8
+    px = frame.reshape(-1, 3)
+
+    def count(rgb):
+        return int(np.all(px == np.array(rgb, np.uint8), axis=1).sum())
+
+    assert count((31, 119, 180)) > 50  # fluid (plain blue)
+    assert count((196, 120, 52)) + count((120, 120, 140)) > 20  # bodies
+    assert count((90, 90, 90)) > 50  # tank walls
+
+
+def test_record_video(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(_make("SphGym/FloatUpright-v0", render_mode="rgb_array"),
+                      str(tmp_path), episode_trigger=lambda e: True)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    env.close()
+    assert list(tmp_path.glob("*.mp4"))
+
+
+def test_render_frames_collect_with_wrapper():
+    from gymnasium.wrappers import RenderCollection
+
+    env = RenderCollection(_make("SphGym/FloatToTarget-v0", render_mode="rgb_array"))
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    frames = env.render()
+    assert len(frames) == 2 and frames[0].shape == (160, 320, 3)
+
+
+# ---- bad input ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("action, match", [
+    (np.zeros(3, np.float32), "shape"),
+    (np.array([np.nan, 0.0], np.float32), "finite"),
+    ("left", "action"),
+])
+def test_bad_action(action, match):
+    env = _make("SphGym/FloatUpright-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"spacnig": 0.03}, "unknown keyword.*spacnig.*allowed.*spacing"),
+    ({"spacing": -1.0}, "spacing must be in"),
+    ({"wave_period_range": (2.0, 1.0)}, "low <= high"),
+    ({"grid_shape": (0, 4)}, "grid_shape"),
+    ({"render_mode": "ascii"}, "render_mode must be"),
+    ({"solver": {"dt_maxx": 0.01}}, "unknown solver key"),
+    ({"float_density": 1200.0}, "float_density must be in"),
+])
+def test_bad_options(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        envs.float_upright.FloatUprightEnv(**kwargs)
+
+
+def test_bad_options_other_envs():
+    with pytest.raises(ValueError, match="unknown keyword.*max_force"):
+        gym.make("SphGym/CarryCup-v0", max_force=3.0)
+    with pytest.raises(ValueError, match="target_range"):
+        gym.make("SphGym/FloatToTarget-v0", target_range=(0.5, 0.3))
+
+
+def test_step_before_reset_and_divergence():
+    env = envs.float_upright.FloatUprightEnv()
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2, np.float32))
+    obs, _ = env.reset(seed=0)
+
+    def blow_up(until, **kw):
+        from sph_gym import SimulationError
+        raise SimulationError("test: diverged")
+
+    env.sim.run = blow_up
+    obs2, r, term, trunc, info = env.step(np.zeros(2, np.float32))
+    assert term and info["diverged"] and "diverged" in info["message"]
+    assert np.array_equal(obs2["body"], obs["body"])
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2, np.float32))
+
+
+# ---- the tasks are meaningful: zero action fails, a hand-written controller succeeds ------
+
+def upright_pd(obs):
+    s, c, w = obs["body"][4], obs["body"][5], obs["body"][6] * 5.0
+    return np.array([np.clip(-(6.0 * np.arctan2(s, c) + 1.0 * w), -1, 1), 0.0], np.float32)
+
+
+def target_pd(obs):
+    off, v = obs["body"][7] * 0.05, obs["body"][2] * 0.5
+    return np.array([np.clip(30.0 * off - 10.0 * v, -1, 1)], np.float32)
+
+
+def cup_pd(obs):
+    off, v = obs["body"][7] * 0.5, obs["body"][2] * 0.5
+    vd = np.clip(2.0 * off, -0.4, 0.4)
+    return np.array([np.clip((vd - v) / 0.05 / 6.0 * 0.3, -0.3, 0.3)], np.float32)
+
+
+def zero(env_id):
+    n = gym.spec(env_id).kwargs.get("n", None) or (2 if "Upright" in env_id else 1)
+    return lambda obs: np.zeros(n, np.float32)
+
+
+def episode(env_id, policy, seed, max_steps=None):
+    """Run one episode; returns the success measure of the task."""
+    env = _make(env_id, max_episode_steps=max_steps) if max_steps else _make(env_id)
+    obs, info = env.reset(seed=seed)
+    succ = []
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        assert not info["diverged"], info.get("message")
+        succ.append(info.get("is_success", not info.get("capsized", False)))
+        if term or trunc:
+            break
+    if "Upright" in env_id:
+        return not info["capsized"]  # survived the whole episode
+    if "Target" in env_id:
+        return float(np.mean(succ[-20:])) > 0.8  # held at the target at the end
+    return bool(info["is_success"])
+
+
+CONTROLLERS = {"SphGym/FloatUpright-v0": upright_pd, "SphGym/FloatToTarget-v0": target_pd,
+               "SphGym/CarryCup-v0": cup_pd}
+SHORT = {"SphGym/FloatUpright-v0": 60, "SphGym/FloatToTarget-v0": 120,
+         "SphGym/CarryCup-v0": 80}
+
+
+@pytest.mark.parametrize("eid", ENV_IDS)
+def test_zero_fails_controller_succeeds_short(eid):
+    seeds = range(2)
+    assert sum(episode(eid, zero(eid), s, SHORT[eid]) for s in seeds) == 0
+    assert sum(episode(eid, CONTROLLERS[eid], s, SHORT[eid]) for s in seeds) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("eid", ENV_IDS)
+def test_zero_fails_controller_succeeds(eid):
+    seeds = range(10)
+    zero_ok = np.mean([episode(eid, zero(eid), s) for s in seeds])
+    pd_ok = np.mean([episode(eid, CONTROLLERS[eid], s) for s in seeds])
+    print(f"{eid}: success zero action {zero_ok:.0%}, controller {pd_ok:.0%}")
+    assert zero_ok <= 0.2 and pd_ok >= 0.8
