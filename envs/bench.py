@@ -25,7 +25,9 @@ def single(env_id: str, steps: int) -> float:
     env.reset(seed=0)
     env.action_space.seed(0)
     for _ in range(20):  # compile and warm up
-        env.step(env.action_space.sample() * 0.2)
+        _, _, term, trunc, _ = env.step(env.action_space.sample() * 0.2)
+        if term or trunc:
+            env.reset()
     env.reset(seed=1)
     t0 = time.perf_counter()
     for _ in range(steps):

@@ -29,6 +29,8 @@ def _make(env_id, **kw):
 def test_gymnasium_check_env_no_warnings(env_id):
     from gymnasium.utils.env_checker import check_env
 
+    # its render check also opens every mode in metadata, "human" too (pygame, optional);
+    # rgb_array frames are checked below
     env = _make(env_id).unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -166,6 +168,17 @@ def test_record_video(tmp_path):
         env.step(env.action_space.sample())
     env.close()
     assert list(tmp_path.glob("*.mp4"))
+
+
+def test_human_mode_needs_pygame():
+    try:
+        import pygame  # noqa: F401
+    except ImportError:
+        env = _make("SphGym/FloatUpright-v0", render_mode="human")
+        with pytest.raises(ImportError, match="pygame"):
+            env.reset(seed=0)
+    else:
+        pytest.skip("pygame is installed: a window would open")
 
 
 def test_render_frames_collect_with_wrapper():
