@@ -306,3 +306,29 @@ def test_zero_fails_controller_succeeds(eid):
     pd_ok = np.mean([episode(eid, CONTROLLERS[eid], s) for s in seeds])
     print(f"{eid}: success zero action {zero_ok:.0%}, controller {pd_ok:.0%}")
     assert zero_ok <= 0.2 and pd_ok >= 0.8
+
+
+# ---- the physics of the scenes --------------------------------------------------------
+
+@pytest.mark.parametrize("eid", ["SphGym/FloatUpright-v0", "SphGym/FloatToTarget-v0"])
+def test_float_rests_at_archimedes_draft(eid):
+    env = _make(eid).unwrapped
+    env.reset(seed=0)
+    # settled (and held upright while settling): centre within 1 cm of the rest height
+    # that density / rho0 of the height submerged gives
+    assert abs(env.sim.body_pos[1, 1] - env.float_rest[1]) < 0.01
+    assert float(np.mean(np.hypot(*env.sim.velocities.T))) < 0.05  # the water is at rest
+
+
+def test_waves_reach_the_float():
+    def heave(amplitudes):
+        env = _make("SphGym/FloatToTarget-v0", wave_amplitude_range=amplitudes).unwrapped
+        env.reset(seed=0)
+        ys = []
+        for _ in range(40):
+            env.step(np.zeros(1, np.float32))
+            ys.append(env.sim.body_pos[1, 1])
+        return np.ptp(ys)
+
+    calm, waves = heave((0.0, 0.0)), heave((0.04, 0.04))
+    assert waves > 0.01 and waves > 3 * calm  # measured: 0.017 m against 0.004 m
