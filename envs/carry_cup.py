@@ -8,7 +8,7 @@ import math
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from sph_gym import Box, FluidBlock, Scene, Tank
+from sph_gym import Box, Fluid, FluidBlock, Scene, Tank
 from sph_gym.rigid import Body
 
 from .base import SphEnv, check_number, check_pair, check_range, reject_unknown, wrap_angle
@@ -104,15 +104,16 @@ class CarryCupEnv(SphEnv, EzPickle):
     | `spacing` | 0.02 | particle spacing, m (~40 fluid particles in the cup) |
     | `control_period` | 0.05 | s per env step (`render_fps` = 1 / it) |
     | `tank_size` | (1.5, 0.5) | m |
-    | `cup_inner_size` | (0.2, 0.14) | inside width and wall height above the bottom, m |
+    | `cup_inner_size` | (0.2, 0.11) | inside width and wall height above the bottom, m |
     | `cup_wall` | 0.03 | wall and bottom thickness, m |
     | `fill_height` | 0.08 | water height in the cup, m |
+    | `viscosity` | 0.002 | m^2/s; at the simulator's default 0.01 the water barely sloshes |
     | `target_range` | (0.3, 0.7) | target distance from the start, m |
-    | `max_accel` | 6.0 | m/s^2 at action 1 |
+    | `max_accel` | 8.0 | m/s^2 at action 1 |
     | `max_speed` | 0.6 | m/s |
     | `tolerance` | 0.05 | m |
     | `max_spill` | 0.1 | fraction of the water allowed lost for success |
-    | `progress_weight`, `spill_weight` | 1.0, 0.2 | reward weights |
+    | `progress_weight`, `spill_weight` | 1.0, 2.0 | reward weights |
     | `hold_bonus`, `effort_weight` | 0.5, 0.05 | reward weights |
     | `grid_shape` | (8, 8) | density grid (rows, columns) |
     | `density_window` | (0.4, 0.3) | m |
@@ -123,18 +124,18 @@ class CarryCupEnv(SphEnv, EzPickle):
     """
 
     def __init__(self, spacing: float = 0.02, control_period: float = 0.05,
-                 tank_size=(1.5, 0.5), cup_inner_size=(0.2, 0.14), cup_wall: float = 0.03,
-                 fill_height: float = 0.08, target_range=(0.3, 0.7),
-                 max_accel: float = 6.0, max_speed: float = 0.6, tolerance: float = 0.05,
+                 tank_size=(1.5, 0.5), cup_inner_size=(0.2, 0.11), cup_wall: float = 0.03,
+                 fill_height: float = 0.08, viscosity: float = 0.002, target_range=(0.3, 0.7),
+                 max_accel: float = 8.0, max_speed: float = 0.6, tolerance: float = 0.05,
                  max_spill: float = 0.1,
-                 progress_weight: float = 1.0, spill_weight: float = 0.2,
+                 progress_weight: float = 1.0, spill_weight: float = 2.0,
                  hold_bonus: float = 0.5, effort_weight: float = 0.05, grid_shape=(8, 8),
                  density_window=(0.4, 0.3), solver=None, render_mode: str | None = None,
                  render_size=(320, 120), **unknown):
         reject_unknown(type(self), unknown)
         EzPickle.__init__(self, spacing=spacing, control_period=control_period,
                           tank_size=tank_size, cup_inner_size=cup_inner_size,
-                          cup_wall=cup_wall, fill_height=fill_height,
+                          cup_wall=cup_wall, fill_height=fill_height, viscosity=viscosity,
                           target_range=target_range, max_accel=max_accel, max_speed=max_speed,
                           tolerance=tolerance, max_spill=max_spill,
                           progress_weight=progress_weight, spill_weight=spill_weight,
@@ -146,6 +147,7 @@ class CarryCupEnv(SphEnv, EzPickle):
         self.cup_wall = check_number("cup_wall", cup_wall, 0.005, 0.2)
         self.fill_height = check_number("fill_height", fill_height, 0.0,
                                         self.cup_inner_size[1], lo_open=True)
+        self.viscosity = check_number("viscosity", viscosity, 0.0, 1.0)
         self.target_range = check_range("target_range", target_range, 0.0, 10.0)
         self.max_accel = check_number("max_accel", max_accel, 0.0, 100.0, lo_open=True)
         self.max_speed = check_number("max_speed", max_speed, 0.0, 5.0, lo_open=True)
@@ -194,7 +196,7 @@ class CarryCupEnv(SphEnv, EzPickle):
         cup = Body(parts=parts, kind="kinematic", motion=CupMotion(), name="cup")
         water = FluidBlock(lo=(cx - 0.5 * w, y0 + t), hi=(cx + 0.5 * w, y0 + t + self.fill_height))
         return Scene(spacing=self.spacing, tank=Tank(lo=(0.0, 0.0), hi=self.tank_size),
-                     blocks=[water], bodies=[cup])
+                     blocks=[water], bodies=[cup], fluid=Fluid(viscosity=self.viscosity))
 
     # ---- episode ----------------------------------------------------------------------
     def _randomize(self, sim) -> None:

@@ -332,3 +332,19 @@ def test_waves_reach_the_float():
 
     calm, waves = heave((0.0, 0.0)), heave((0.04, 0.04))
     assert waves > 0.01 and waves > 3 * calm  # measured: 0.017 m against 0.004 m
+
+
+def test_cup_spills_when_rushed():
+    def rushed(obs):
+        off, v = obs["body"][7] * 0.5, obs["body"][2] * 0.5
+        return np.array([np.clip((np.clip(4.0 * off, -0.6, 0.6) - v) / 0.4, -1, 1)], np.float32)
+
+    env = _make("SphGym/CarryCup-v0", max_episode_steps=60)
+    obs, _ = env.reset(seed=0)
+    spill = []
+    while True:
+        obs, r, term, trunc, info = env.step(rushed(obs))
+        spill.append(info["reward_spill"])
+        if term or trunc:
+            break
+    assert info["spilled"] > 0 and min(spill) < 0  # full throttle sloshes water out
