@@ -188,11 +188,15 @@ class SphEnv(gym.Env):
     gravity_ramp: float = 0.3
 
     def __init__(self, *, spacing: float, control_period: float, solver, grid_shape,
-                 render_mode: str | None, render_size, n_actions: int):
+                 render_mode: str | None, render_size, n_actions: int, numba_threads: int = 1):
         self.spacing = check_number("spacing", spacing, 0.005, 0.1)
         self.control_period = check_number("control_period", control_period, 0.001, 1.0)
         self.solver = check_solver(solver)
         self.grid_shape = check_shape("grid_shape", grid_shape)
+        import numba
+
+        self.numba_threads = check_number("numba_threads", numba_threads, 1,
+                                          numba.config.NUMBA_NUM_THREADS, integer=True)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -270,12 +274,25 @@ class SphEnv(gym.Env):
                 / scene.spacing - 0.5
         return scene
 
+    def _run(self, sim: Simulation, until: float) -> None:
+        """sim.run with this env's numba thread count (numba's setting is per calling
+        thread, so other code in the process keeps its own). A few hundred particles gain
+        nothing from threads, and on a busy machine the threads' waits cost 100x."""
+        import numba
+
+        before = numba.get_num_threads()
+        numba.set_num_threads(self.numba_threads)
+        try:
+            sim.run(until)
+        finally:
+            numba.set_num_threads(before)
+
     def _settle(self) -> None:
         """Build the scene, let it settle once, and keep its state for every reset."""
         sim = Simulation(self._scene())
         while sim.time < self.settle_time - 1e-9:
             self._settle_control(sim)
-            sim.run(sim.time + self.control_period)
+            self._run(sim, sim.time + self.control_period)
         sim.clear_forces()
         self.sim = sim
         self._snapshot = self._save_state(sim)
@@ -336,7 +353,7 @@ class SphEnv(gym.Env):
         self._apply_action(self.sim, a)
         n0 = self.sim.step_count
         try:
-            self.sim.run(self.sim.time + self.control_period)
+            self._run(self.sim, self.sim.time + self.control_period)
         except SimulationError as e:
             # the state is no longer valid: end the episode on the last valid observation
             self._needs_reset = True

@@ -117,7 +117,8 @@ class CarryCupEnv(SphEnv, EzPickle):
     | `hold_bonus`, `effort_weight` | 0.5, 0.05 | reward weights |
     | `grid_shape` | (8, 8) | density grid (rows, columns) |
     | `density_window` | (0.4, 0.3) | m |
-    | `solver`, `render_mode`, `render_size` | None, None, (320, 120) | as FloatUpright-v0 |
+    | `solver`, `numba_threads` | None, 1 | as FloatUpright-v0 |
+    | `render_mode`, `render_size` | None, (320, 120) | as FloatUpright-v0 |
 
     ## Version History
     - v0: initial version.
@@ -130,7 +131,8 @@ class CarryCupEnv(SphEnv, EzPickle):
                  max_spill: float = 0.1,
                  progress_weight: float = 1.0, spill_weight: float = 2.0,
                  hold_bonus: float = 0.5, effort_weight: float = 0.05, grid_shape=(8, 8),
-                 density_window=(0.4, 0.3), solver=None, render_mode: str | None = None,
+                 density_window=(0.4, 0.3), solver=None, numba_threads: int = 1,
+                 render_mode: str | None = None,
                  render_size=(320, 120), **unknown):
         reject_unknown(type(self), unknown)
         EzPickle.__init__(self, spacing=spacing, control_period=control_period,
@@ -141,7 +143,8 @@ class CarryCupEnv(SphEnv, EzPickle):
                           progress_weight=progress_weight, spill_weight=spill_weight,
                           hold_bonus=hold_bonus, effort_weight=effort_weight,
                           grid_shape=grid_shape, density_window=density_window,
-                          solver=solver, render_mode=render_mode, render_size=render_size)
+                          solver=solver, numba_threads=numba_threads, render_mode=render_mode,
+                          render_size=render_size)
         self.tank_size = check_pair("tank_size", tank_size, 0.2, 10.0)
         self.cup_inner_size = check_pair("cup_inner_size", cup_inner_size, 0.02, 2.0)
         self.cup_wall = check_number("cup_wall", cup_wall, 0.005, 0.2)
@@ -159,6 +162,7 @@ class CarryCupEnv(SphEnv, EzPickle):
         self.effort_weight = check_number("effort_weight", effort_weight, 0.0)
         self.density_window_size = check_pair("density_window", density_window, 0.01, 10.0)
         super().__init__(spacing=spacing, control_period=control_period, solver=solver,
+                         numba_threads=numba_threads,
                          grid_shape=grid_shape, render_mode=render_mode,
                          render_size=render_size, n_actions=1)
         if self.spacing > min(self.cup_inner_size[0], self.fill_height) / 2.0:

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from gymnasium.utils import EzPickle
 
 from .base import check_number, check_range, reject_unknown
-from .wave_tank import FLOAT, VEL_SCALE, WaveTankEnv
+from .wave_tank import FLOAT, WaveTankEnv
 
 
 class FloatToTargetEnv(WaveTankEnv, EzPickle):
@@ -64,7 +62,7 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
     ## Arguments
     As FloatUpright-v0 (`spacing`, `control_period`, `tank_size`, `water_depth`,
     `float_x`, `wave_amplitude_range`, `wave_period_range`, `grid_shape`, `solver`,
-    `render_mode`, `render_size`), plus:
+    `numba_threads`, `render_mode`, `render_size`), plus:
 
     | Argument | Default | Meaning |
     |---|---|---|
@@ -89,7 +87,8 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
                  initial_speed: float = 0.05, max_force: float = 20.0,
                  tolerance: float = 0.05, distance_weight: float = 1.0,
                  hold_bonus: float = 0.5, effort_weight: float = 0.05, grid_shape=(8, 16),
-                 solver=None, render_mode: str | None = None, render_size=(320, 160),
+                 solver=None, numba_threads: int = 1, render_mode: str | None = None,
+                 render_size=(320, 160),
                  **unknown):
         reject_unknown(type(self), unknown)
         EzPickle.__init__(self, spacing=spacing, control_period=control_period,
@@ -101,6 +100,7 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
                           max_force=max_force, tolerance=tolerance,
                           distance_weight=distance_weight, hold_bonus=hold_bonus,
                           effort_weight=effort_weight, grid_shape=grid_shape, solver=solver,
+                          numba_threads=numba_threads,
                           render_mode=render_mode, render_size=render_size)
         self.target_range = check_range("target_range", target_range, 0.2, 0.95)
         self.min_target_distance = check_number("min_target_distance", min_target_distance,
@@ -116,6 +116,7 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
                          wave_amplitude_range=wave_amplitude_range,
                          wave_period_range=wave_period_range, spacing=spacing,
                          control_period=control_period, solver=solver, grid_shape=grid_shape,
+                         numba_threads=numba_threads,
                          render_mode=render_mode, render_size=render_size, n_actions=1)
         lo, hi = (r * self.tank_size[0] for r in self.target_range)
         x0 = self.float_rest[0]
@@ -171,5 +172,3 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
                            [x - w, t.hi[1]]])
         return [marker], [(40, 170, 60)]
 
-
-_ = (math, VEL_SCALE)

@@ -92,6 +92,7 @@ class FloatUprightEnv(WaveTankEnv, EzPickle):
     | `capsize_angle` | 1.0 | rad |
     | `upright_weight`, `effort_weight` | 1.0, 0.1 | reward weights |
     | `grid_shape` | (8, 16) | density grid (rows, columns) |
+    | `numba_threads` | 1 | numba threads for this env's simulation (set per calling thread) |
     | `solver` | None | `sph_gym.Solver` or dict of its fields; None: `envs.base.default_solver()` |
     | `render_mode` | None | `"rgb_array"` or `"human"` (needs pygame: `sph-gym[human]`) |
     | `render_size` | (320, 160) | frame (width, height), px |
@@ -107,6 +108,7 @@ class FloatUprightEnv(WaveTankEnv, EzPickle):
                  initial_tilt: float = 0.05, max_torque: float = 4.0, max_force: float = 20.0,
                  capsize_angle: float = 1.0, upright_weight: float = 1.0,
                  effort_weight: float = 0.1, grid_shape=(8, 16), solver=None,
+                 numba_threads: int = 1,
                  render_mode: str | None = None, render_size=(320, 160), **unknown):
         reject_unknown(type(self), unknown)
         EzPickle.__init__(self, spacing=spacing, control_period=control_period,
@@ -117,6 +119,7 @@ class FloatUprightEnv(WaveTankEnv, EzPickle):
                           max_torque=max_torque, max_force=max_force,
                           capsize_angle=capsize_angle, upright_weight=upright_weight,
                           effort_weight=effort_weight, grid_shape=grid_shape, solver=solver,
+                          numba_threads=numba_threads,
                           render_mode=render_mode, render_size=render_size)
         self.initial_tilt = check_number("initial_tilt", initial_tilt, 0.0, 1.0)
         self.max_torque = check_number("max_torque", max_torque, 0.0, 1e4, lo_open=True)
@@ -129,6 +132,7 @@ class FloatUprightEnv(WaveTankEnv, EzPickle):
                          wave_amplitude_range=wave_amplitude_range,
                          wave_period_range=wave_period_range, spacing=spacing,
                          control_period=control_period, solver=solver, grid_shape=grid_shape,
+                         numba_threads=numba_threads,
                          render_mode=render_mode, render_size=render_size, n_actions=2)
 
     n_body_obs = 7

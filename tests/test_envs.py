@@ -213,6 +213,7 @@ def test_bad_action(action, match):
     ({"render_mode": "ascii"}, "render_mode must be"),
     ({"solver": {"dt_maxx": 0.01}}, "unknown solver key"),
     ({"float_density": 1200.0}, "float_density must be in"),
+    ({"numba_threads": 0}, "numba_threads must be in"),
 ])
 def test_bad_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
