@@ -357,7 +357,7 @@ class SphEnv(gym.Env):
         except SimulationError as e:
             # the state is no longer valid: end the episode on the last valid observation
             self._needs_reset = True
-            info = {"diverged": True, "message": str(e)}
+            info = {"diverged": True, "message": str(e), "is_success": False}
             return self._last_obs, 0.0, True, False, info
         obs = self._get_obs()
         reward, terms = self._get_rew(a)

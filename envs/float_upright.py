@@ -157,4 +157,6 @@ class FloatUprightEnv(WaveTankEnv, EzPickle):
         return abs(self.tilt) > self.capsize_angle
 
     def _step_info(self):
-        return {"tilt": self.tilt, "capsized": abs(self.tilt) > self.capsize_angle}
+        capsized = abs(self.tilt) > self.capsize_angle
+        # success (SB3's convention, read at the episode's end): upright all along
+        return {"tilt": self.tilt, "capsized": capsized, "is_success": not capsized}
