@@ -28,7 +28,6 @@ import numpy as np
 from gymnasium import spaces
 
 from sph_gym import Scene, Simulation, SimulationError, Solver
-from sph_gym.boundary import wall_rest_distance
 from sph_gym.rigid import Oscillation
 
 BODY_OBS_BOUND = 10.0  # the body vector is clipped to +-this (it is O(1) in normal play)
@@ -266,12 +265,6 @@ class SphEnv(gym.Env):
         scene = self._build_scene()
         scene.solver = self.solver
         scene.gravity_ramp = self.gravity_ramp
-        # Pin the boundary depth: Scene.boundary_depth recomputes it (a Python loop, ~2 ms)
-        # at every access when boundary_offset is None, and the contact pass reads it each
-        # substep. The value is the one it would compute.
-        if scene.boundary_offset is None:
-            scene.boundary_offset = wall_rest_distance(scene.spacing, scene.h) \
-                / scene.spacing - 0.5
         return scene
 
     def _run(self, sim: Simulation, until: float) -> None:
@@ -299,19 +292,11 @@ class SphEnv(gym.Env):
 
     @staticmethod
     def _save_state(sim: Simulation) -> dict[str, Any]:
-        state = {k: getattr(sim, k).copy() for k in Simulation._STATE}
-        state["solver"] = {k: a.copy() for k, a in sim.solver.state().items()}
-        state["scalars"] = (sim.time, sim.step_count, sim.dt, sim.pressure_peak)
-        return state
+        return sim.get_state()
 
     @staticmethod
     def _restore_state(sim: Simulation, state: dict[str, Any]) -> None:
-        for k in Simulation._STATE:
-            getattr(sim, k)[...] = state[k]
-        for k, a in sim.solver.state().items():
-            a[...] = state["solver"][k]
-        sim.time, sim.step_count, sim.dt, sim.pressure_peak = state["scalars"]
-        sim.last_info = None
+        sim.set_state(state)
 
     # ---- Gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):

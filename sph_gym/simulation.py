@@ -573,6 +573,31 @@ class Simulation:
               "kappa_impulse", "acc", "body_pos", "body_angle", "body_vel", "body_omega",
               "body_force", "body_force_point", "body_torque")
 
+    def get_state(self) -> dict:
+        """A copy of the whole dynamic state, in memory (what :meth:`save` writes):
+        ``sim.set_state(state)`` later continues bit-identically from here. For resets
+        of environments that start from a settled state."""
+        state = {k: getattr(self, k).copy() for k in self._STATE}
+        state.update({"solver_" + k: a.copy() for k, a in self.solver.state().items()})
+        state.update(time=self.time, step_count=self.step_count, dt=self.dt,
+                     pressure_peak=self.pressure_peak)
+        return state
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state` of this simulation (or of one built
+        from the same scene), in place."""
+        for k in self._STATE:
+            a = getattr(self, k)
+            if a.shape != state[k].shape:
+                raise ValueError(f"state array {k!r} has shape {state[k].shape}, this "
+                                 f"simulation has {a.shape}: not the same scene")
+            a[...] = state[k]
+        for k, a in self.solver.state().items():
+            a[...] = state["solver_" + k]
+        self.time, self.step_count = float(state["time"]), int(state["step_count"])
+        self.dt, self.pressure_peak = float(state["dt"]), float(state["pressure_peak"])
+        self.last_info = None
+
     def save(self, path) -> None:
         """Write the whole state (scene included) to an ``.npz`` file."""
         arrays = {k: getattr(self, k) for k in self._STATE}

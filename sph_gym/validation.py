@@ -684,8 +684,10 @@ def _describe(name: str, res) -> str:
                 "resting on a body (it has no fluid neighbours, so it sinks until the body's "
                 "particles alone give it rest density) sits up to about a quarter of dx "
                 "inside; leaking through would take it to the boundary layer, 0.61 dx "
-                "behind the surface. Solids: the closest particles of two different solids, every 10 "
-                "steps, over the contact distance.")
+                "behind the surface. Solids: the closest particles of two different "
+                "solids, every 10 steps, over the contact distance. Kinetic energy (fluid "
+                "and bodies) every 10 steps: its largest value in the last quarter of the "
+                "run over its largest in the run (the splash).")
     return f"dx = {res.spacing:g} m, h = {res.h:g} m"
 
 

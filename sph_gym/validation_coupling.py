@@ -330,7 +330,7 @@ class CrowdResult:
     ratios: tuple = ()
     final_y: np.ndarray = field(default_factory=lambda: np.zeros(0))
     final_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    energy_growth: float = math.nan
+    energy_growth: float = math.nan  # max KE in the last quarter / max KE
     energy: np.ndarray = field(default_factory=lambda: np.zeros(0))  # J/m, every 10 steps
     max_omega: float = math.nan
     level: float = math.nan
@@ -363,9 +363,10 @@ class CrowdResult:
                                    "height", self.final_y[b], f"{self.floor_y[b]:.3g} m",
                                    "within 0.5 dx", ok and abs(self.final_y[b] - self.floor_y[b])
                                    < 0.5 * self.spacing, "m"))
-        out.append(Measure("kinetic energy of fluid and bodies, last quarter / second quarter "
-                           "of the run (max)", self.energy_growth, "< 1", "< 1 (no growth)",
-                           ok and self.energy_growth < 1.0))
+        out.append(Measure("kinetic energy of fluid and bodies: largest in the last quarter "
+                           "of the run / largest in the run", self.energy_growth, "0",
+                           "< 0.05 (settles, no energy injected)",
+                           ok and self.energy_growth < 0.05))
         return out
 
 
@@ -435,7 +436,7 @@ def crowd(spacing: float = 0.0125, t_end: float = 20.0) -> CrowdResult:
     res.energy = np.array(energy)
     q = len(energy) // 4
     if q:
-        res.energy_growth = float(np.max(res.energy[3 * q:]) / np.max(res.energy[q:2 * q]))
+        res.energy_growth = float(np.max(res.energy[3 * q:]) / np.max(res.energy))
     res.final_y = sim.body_pos[:, 1].copy()
     res.final_speed = np.hypot(*sim.body_vel.T)
     res.level = still_water_level(sim, W)

@@ -161,13 +161,14 @@ def test_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo
 
+    videos = tmp_path / "videos"  # a folder RecordVideo creates (it warns on an existing one)
     env = RecordVideo(_make("SphGym/FloatUpright-v0", render_mode="rgb_array"),
-                      str(tmp_path), episode_trigger=lambda e: True)
+                      str(videos), episode_trigger=lambda e: True)
     env.reset(seed=0)
     for _ in range(5):
         env.step(env.action_space.sample())
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    assert list(videos.glob("*.mp4"))
 
 
 def test_human_mode_needs_pygame():

@@ -350,3 +350,21 @@ def test_hydrostatic_full_resolution(name):
 @pytest.mark.slow
 def test_dam_break_full_resolution():
     _check_dam_break(dam_break(**FULL["dam_break"]))
+
+
+def test_get_state_set_state_continue_bit_identically():
+    scene = Scene(spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.4, 0.6))])
+    sim = Simulation(scene)
+    sim.run(0.1)
+    state = sim.get_state()
+    sim.run(0.2)
+    x_ref = sim.positions.copy()
+    sim.set_state(state)
+    assert sim.time == pytest.approx(state["time"])
+    sim.run(0.2)
+    assert np.array_equal(sim.positions, x_ref)
+    other = Simulation(Scene(spacing=0.1, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                             blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.4, 0.6))]))
+    with pytest.raises(ValueError, match="not the same scene"):
+        other.set_state(state)
