@@ -202,6 +202,9 @@ class Simulation:
             self.dt = min(self.dt, s.solver.cfl * dx / s.speed_of_sound)
         self.last_info: StepInfo | None = None
         self.pressure_peak = 0.0  # Pa, see _time_step
+        self._body_radius = np.array([
+            float(np.max(np.hypot(*self.body_local[self.body_of == b].T)))
+            for b in range(self.n_bodies)])
         self.runaway_speed = self._runaway_speed()
 
     def _runaway_speed(self) -> float:
@@ -552,9 +555,11 @@ class Simulation:
         lo, hi = self.domain
         i, cause, top = first_bad_particle(self.x, self.v, lo[0], lo[1], hi[0], hi[1],
                                            self.runaway_speed**2)
+        where = f"step {self.step_count} (t = {self.time:.6g} s)"
+        if self.n_bodies:
+            self._check_bodies(where)
         if i < 0:
             return math.sqrt(top)
-        where = f"step {self.step_count} (t = {self.time:.6g} s)"
         pos = f"({self.x[i, 0]:.4g}, {self.x[i, 1]:.4g})"
         if cause == 1:
             msg = f"{where}: fluid particle {i} has a NaN or infinite position or velocity"
@@ -567,6 +572,28 @@ class Simulation:
                    f"{np.hypot(*self.v[i]):.3g} m/s (limit {self.runaway_speed:.3g} m/s); "
                    "the solver is unstable: try a smaller solver.cfl or dt_max")
         raise SimulationError(msg)
+
+    def _check_bodies(self, where: str) -> None:
+        """Raise SimulationError on a body with a NaN state, a runaway speed or spin (the
+        speed of its farthest point), or its centre out of the domain."""
+        lo, hi = self.domain
+        for b in range(self.n_bodies):
+            name = f"body {b}" + (f" ({self.bodies[b].name})" if self.bodies[b].name else "")
+            state = (*self.body_pos[b], self.body_angle[b], *self.body_vel[b], self.body_omega[b])
+            if not all(math.isfinite(v) for v in state):
+                raise SimulationError(f"{where}: {name} has a NaN or infinite position, angle "
+                                      "or velocity")
+            speed = math.hypot(*self.body_vel[b])
+            spin = abs(self.body_omega[b]) * self._body_radius[b]
+            if speed > self.runaway_speed or spin > self.runaway_speed:
+                raise SimulationError(
+                    f"{where}: {name} runs away at {speed:.3g} m/s, spinning at "
+                    f"{self.body_omega[b]:.3g} rad/s (rim speed {spin:.3g} m/s; limit "
+                    f"{self.runaway_speed:.3g} m/s): the coupling is unstable, try a smaller "
+                    "solver.cfl or dt_max")
+            if np.any(self.body_pos[b] < lo) or np.any(self.body_pos[b] > hi):
+                raise SimulationError(f"{where}: {name} left the domain {lo.tolist()}.."
+                                      f"{hi.tolist()} at {self.body_pos[b].round(4).tolist()}")
 
     # ---- state files --------------------------------------------------------------------
     _STATE = ("x", "v", "xb", "vb", "rho_hat", "alpha", "n_neighbors", "pressure",

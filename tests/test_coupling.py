@@ -161,3 +161,24 @@ def test_crowd_twenty_seconds():
     res = crowd(spacing=0.0125, t_end=20.0)
     failed = [f"{m.quantity}: {m.value_text()}" for m in res.measures() if m.passed is False]
     assert not failed, failed
+
+
+@pytest.mark.parametrize("what,message", [("nan", "NaN"), ("spin", "spinning"),
+                                          ("away", "runs away")])
+def test_a_diverging_body_stops_the_run_with_a_clear_error(what, message):
+    from sph_gym.simulation import SimulationError
+
+    scene = Scene(spacing=0.05, tank=Tank(lo=(-0.5, 0.0), hi=(0.5, 1.0)),
+                  blocks=[FluidBlock(lo=(-0.5, 0.0), hi=(0.5, 0.3))],
+                  bodies=[Body(parts=[Box(center=(0.0, 0.6), size=(0.2, 0.2))], density=500.0,
+                               name="crate")])
+    sim = Simulation(scene)
+    sim.step()
+    if what == "nan":
+        sim.body_omega[0] = np.nan
+    elif what == "spin":
+        sim.body_omega[0] = 1e4
+    else:
+        sim.body_vel[0] = (0.0, 1e3)
+    with pytest.raises(SimulationError, match=f"body 0 \\(crate\\).*{message}"):
+        sim.step()
