@@ -234,6 +234,10 @@ class SphEnv(gym.Env):
     def _settle_control(self, sim: Simulation) -> None:
         """Forces held during one control period of settling (default: none)."""
 
+    # called as ``sim.run``'s callback(sim, info) after every substep of settling (e.g. to
+    # pin a dynamic body in place); None: no callback
+    _settle_substep = None
+
     def _randomize(self, sim: Simulation) -> None:
         raise NotImplementedError
 
@@ -274,7 +278,7 @@ class SphEnv(gym.Env):
                 / scene.spacing - 0.5
         return scene
 
-    def _run(self, sim: Simulation, until: float) -> None:
+    def _run(self, sim: Simulation, until: float, callback=None) -> None:
         """sim.run with this env's numba thread count (numba's setting is per calling
         thread, so other code in the process keeps its own). A few hundred particles gain
         nothing from threads, and on a busy machine the threads' waits cost 100x."""
@@ -283,7 +287,10 @@ class SphEnv(gym.Env):
         before = numba.get_num_threads()
         numba.set_num_threads(self.numba_threads)
         try:
-            sim.run(until)
+            if callback is None:
+                sim.run(until)
+            else:
+                sim.run(until, callback=callback)
         finally:
             numba.set_num_threads(before)
 
@@ -292,7 +299,7 @@ class SphEnv(gym.Env):
         sim = Simulation(self._scene())
         while sim.time < self.settle_time - 1e-9:
             self._settle_control(sim)
-            self._run(sim, sim.time + self.control_period)
+            self._run(sim, sim.time + self.control_period, callback=self._settle_substep)
         sim.clear_forces()
         self.sim = sim
         self._snapshot = self._save_state(sim)
