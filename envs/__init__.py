@@ -7,7 +7,7 @@
 |---|---|
 | `SphGym/FloatUpright-v0` | keep a top-heavy float upright in waves (torque + horizontal force) |
 | `SphGym/FloatToTarget-v0` | push a stable float to a target x and hold it against the waves |
-| `SphGym/CarryCup-v0` | push a cup of water along the floor to a target without spilling |
+| `SphGym/CarryCup-v0` | carry a cup of water (held up, pushed and tilted) to a target unspilled |
 
 (Not to be confused with the unrelated PyPI package named ``envs``.)
 """

@@ -8,6 +8,7 @@ scene is, how an action becomes forces, what the agent observes and what it is p
 
     _build_scene()            -> Scene (settled once per env, then copied per reset)
     _settle_control(sim)      forces held while settling (e.g. keep a float upright)
+    _settle_substep           None, or a callback(sim, info) after each settling substep
     _randomize(sim)           per-episode randomness, from self.np_random only
     _apply_action(sim, a)     a in [-1, 1]^n -> physical forces (N, N m per metre of depth)
     _get_body_obs()           -> float32 vector, O(1)

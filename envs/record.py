@@ -27,8 +27,10 @@ def to_target(obs):
 
 def carry(obs):
     off, v = obs["body"][7] * 0.5, obs["body"][2] * 0.5
-    vd = np.clip(2.0 * off, -0.4, 0.4)
-    return np.array([np.clip((vd - v) / 0.05 / 6.0 * 0.3, -0.3, 0.3)], np.float32)
+    s, c, w = obs["body"][4], obs["body"][5], obs["body"][6] * 5.0
+    force = np.clip(77.0 * (np.clip(2.0 * off, -0.3, 0.3) - v), -32.0, 32.0) / 120.0
+    torque = np.clip(-(20.0 * np.arctan2(s, c) + 2.5 * w) / 10.0, -1, 1)
+    return np.array([force, torque], np.float32)
 
 
 POLICIES = {"SphGym/FloatUpright-v0": upright, "SphGym/FloatToTarget-v0": to_target,
