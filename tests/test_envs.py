@@ -134,7 +134,7 @@ def test_sb3_subproc_vec_env():
                        vec_env_kwargs={"start_method": "spawn"})
     obs = vec.reset()
     assert obs["body"].shape == (2, 9)
-    obs, r, done, info = vec.step(np.zeros((2, 1), np.float32))
+    obs, r, done, info = vec.step(np.zeros((2, 2), np.float32))
     assert r.shape == (2,)
     vec.close()
 
@@ -161,13 +161,14 @@ def test_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo
 
+    # a folder that does not exist yet: RecordVideo warns about an existing one
     env = RecordVideo(_make("SphGym/FloatUpright-v0", render_mode="rgb_array"),
-                      str(tmp_path), episode_trigger=lambda e: True)
+                      str(tmp_path / "videos"), episode_trigger=lambda e: True)
     env.reset(seed=0)
     for _ in range(5):
         env.step(env.action_space.sample())
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    assert list((tmp_path / "videos").glob("*.mp4"))
 
 
 def test_human_mode_needs_pygame():
