@@ -134,7 +134,7 @@ def test_sb3_subproc_vec_env():
                        vec_env_kwargs={"start_method": "spawn"})
     obs = vec.reset()
     assert obs["body"].shape == (2, 9)
-    obs, r, done, info = vec.step(np.zeros((2, 1), np.float32))
+    obs, r, done, info = vec.step(np.zeros((2, 2), np.float32))
     assert r.shape == (2,)
     vec.close()
 
@@ -161,14 +161,14 @@ def test_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo
 
-    videos = tmp_path / "videos"  # a folder RecordVideo creates (it warns on an existing one)
+    # a folder that does not exist yet: RecordVideo warns about an existing one
     env = RecordVideo(_make("SphGym/FloatUpright-v0", render_mode="rgb_array"),
-                      str(videos), episode_trigger=lambda e: True)
+                      str(tmp_path / "videos"), episode_trigger=lambda e: True)
     env.reset(seed=0)
     for _ in range(5):
         env.step(env.action_space.sample())
     env.close()
-    assert list(videos.glob("*.mp4"))
+    assert list((tmp_path / "videos").glob("*.mp4"))
 
 
 def test_human_mode_needs_pygame():
@@ -222,8 +222,8 @@ def test_bad_options(kwargs, match):
 
 
 def test_bad_options_other_envs():
-    with pytest.raises(ValueError, match="unknown keyword.*max_force"):
-        gym.make("SphGym/CarryCup-v0", max_force=3.0)
+    with pytest.raises(ValueError, match="unknown keyword.*max_accel"):
+        gym.make("SphGym/CarryCup-v0", max_accel=3.0)
     with pytest.raises(ValueError, match="target_range"):
         gym.make("SphGym/FloatToTarget-v0", target_range=(0.5, 0.3))
 
@@ -258,14 +258,23 @@ def target_pd(obs):
     return np.array([np.clip(30.0 * off - 10.0 * v, -1, 1)], np.float32)
 
 
+def cup_tilt_pd(obs, kp=20.0, kd=2.5):
+    """Torque action (of max_torque 10 N m) that levels the cup: PD on the tilt."""
+    s, c, w = obs["body"][4], obs["body"][5], obs["body"][6] * 5.0
+    return float(np.clip(-(kp * np.arctan2(s, c) + kd * w) / 10.0, -1, 1))
+
+
 def cup_pd(obs):
+    """Carry the cup at up to 0.3 m/s (speed towards 2/s x the offset, force ~23 kg x 3.3/s
+    x the speed error, at most 32 N of max_force 120 N) and keep it level."""
     off, v = obs["body"][7] * 0.5, obs["body"][2] * 0.5
-    vd = np.clip(2.0 * off, -0.4, 0.4)
-    return np.array([np.clip((vd - v) / 0.05 / 6.0 * 0.3, -0.3, 0.3)], np.float32)
+    vd = np.clip(2.0 * off, -0.3, 0.3)
+    force = np.clip(77.0 * (vd - v), -32.0, 32.0)
+    return np.array([force / 120.0, cup_tilt_pd(obs)], np.float32)
 
 
 def zero(env_id):
-    n = gym.spec(env_id).kwargs.get("n", None) or (2 if "Upright" in env_id else 1)
+    n = gym.spec(env_id).kwargs.get("n", None) or (1 if "Target" in env_id else 2)
     return lambda obs: np.zeros(n, np.float32)
 
 
@@ -337,9 +346,10 @@ def test_waves_reach_the_float():
 
 
 def test_cup_spills_when_rushed():
-    def rushed(obs):
+    def rushed(obs):  # full force towards the target, kept level
         off, v = obs["body"][7] * 0.5, obs["body"][2] * 0.5
-        return np.array([np.clip((np.clip(4.0 * off, -0.6, 0.6) - v) / 0.4, -1, 1)], np.float32)
+        return np.array([np.clip((np.clip(4.0 * off, -0.6, 0.6) - v) / 0.2, -1, 1),
+                         cup_tilt_pd(obs)], np.float32)
 
     env = _make("SphGym/CarryCup-v0", max_episode_steps=60)
     obs, _ = env.reset(seed=0)
@@ -350,3 +360,34 @@ def test_cup_spills_when_rushed():
         if term or trunc:
             break
     assert info["spilled"] > 0 and min(spill) < 0  # full throttle sloshes water out
+
+
+def test_cup_is_held_and_the_water_pushes_back():
+    """The hand holds a level cup in place; after a push the sloshing water (two-way
+    coupling) changes the cup's velocity, which a kinematic or empty cup would keep."""
+    env = _make("SphGym/CarryCup-v0").unwrapped
+    obs, _ = env.reset(seed=0)
+    sim = env.sim
+    assert float(np.mean(np.hypot(*sim.velocities.T))) < 0.05  # settled at rest
+    start = sim.body_pos[0].copy()
+    for _ in range(40):
+        obs, *_ = env.step(np.array([0.0, cup_tilt_pd(obs)], np.float32))
+    assert np.all(np.abs(sim.body_pos[0] - start) < 0.01)
+    for _ in range(4):
+        obs, *_ = env.step(np.array([0.3, cup_tilt_pd(obs)], np.float32))
+    vx = []
+    for _ in range(20):
+        obs, r, term, trunc, info = env.step(np.array([0.0, cup_tilt_pd(obs)], np.float32))
+        vx.append(sim.body_vel[0, 0])
+    assert not term and info["spilled"] == 0, info["spilled"]
+    assert np.ptp(vx) > 0.1 * np.max(np.abs(vx))  # the slosh rocks the coasting cup
+
+
+def test_cup_stops_at_a_wall():
+    env = _make("SphGym/CarryCup-v0").unwrapped
+    obs, _ = env.reset(seed=0)
+    for _ in range(200):
+        obs, r, term, trunc, info = env.step(np.array([0.3, cup_tilt_pd(obs)], np.float32))
+        if term:
+            break
+    assert term and info["hit_wall"] and not info["diverged"]
