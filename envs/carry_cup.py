@@ -80,7 +80,10 @@ class CarryCupEnv(SphEnv, EzPickle):
       walls, above the bottom's underside and below the rim plus one cup height) and stays
       counted (by particle index);
     - `reward_hold` = `hold_bonus` while `|x - target| < tolerance`;
-    - `reward_effort` = `-effort_weight * mean(action^2)`.
+    - `reward_effort` = `-effort_weight * mean(action^2)`;
+    - `reward_fail` = `-fail_penalty` on the step that ends the episode early (half the
+      water spilled, or the cup at a wall): without it, ending the episode would be a way
+      to stop the spill penalties.
     `info["is_success"]`: within `tolerance` of the target with at most `max_spill` of the
     water lost; `info["spilled"]`: particles lost so far, `info["spilled_fraction"]`,
     `info["tilt"]` (rad), `info["hit_wall"]`, `info["hand_force"]` (N, the support).
@@ -118,13 +121,14 @@ class CarryCupEnv(SphEnv, EzPickle):
     | `max_spill` | 0.1 | fraction of the water allowed lost for success |
     | `progress_weight`, `spill_weight` | 1.0, 2.0 | reward weights |
     | `hold_bonus`, `effort_weight` | 0.5, 0.05 | reward weights |
+    | `fail_penalty` | 20.0 | reward lost when the episode ends early |
     | `grid_shape` | (8, 8) | density grid (rows, columns) |
     | `density_window` | (0.4, 0.3) | m |
     | `solver`, `numba_threads` | None, 1 | as FloatUpright-v0 |
     | `render_mode`, `render_size` | None, (320, 120) | as FloatUpright-v0 |
 
     ## Version History
-    - v0: a dynamic cup carried by forces (weight support + agent's horizontal force and
+    - v0: a dynamic cup carried by forces, a penalty for ending the episode early (weight support + agent's horizontal force and
       torque); an earlier draft of v0 moved a kinematic cup along the floor by acceleration.
     """
 
@@ -135,7 +139,8 @@ class CarryCupEnv(SphEnv, EzPickle):
                  target_range=(0.3, 0.7), max_force: float = 120.0, max_torque: float = 10.0,
                  clearance: float = 0.02, tolerance: float = 0.05, max_spill: float = 0.1,
                  progress_weight: float = 1.0, spill_weight: float = 2.0,
-                 hold_bonus: float = 0.5, effort_weight: float = 0.05, grid_shape=(8, 8),
+                 hold_bonus: float = 0.5, effort_weight: float = 0.05,
+                 fail_penalty: float = 20.0, grid_shape=(8, 8),
                  density_window=(0.4, 0.3), solver=None, numba_threads: int = 1,
                  render_mode: str | None = None,
                  render_size=(320, 120), **unknown):
@@ -149,7 +154,7 @@ class CarryCupEnv(SphEnv, EzPickle):
                           tolerance=tolerance, max_spill=max_spill,
                           progress_weight=progress_weight, spill_weight=spill_weight,
                           hold_bonus=hold_bonus, effort_weight=effort_weight,
-                          grid_shape=grid_shape, density_window=density_window,
+                          fail_penalty=fail_penalty, grid_shape=grid_shape, density_window=density_window,
                           solver=solver, numba_threads=numba_threads, render_mode=render_mode,
                           render_size=render_size)
         self.tank_size = check_pair("tank_size", tank_size, 0.2, 10.0)
@@ -171,6 +176,7 @@ class CarryCupEnv(SphEnv, EzPickle):
         self.spill_weight = check_number("spill_weight", spill_weight, 0.0)
         self.hold_bonus = check_number("hold_bonus", hold_bonus, 0.0)
         self.effort_weight = check_number("effort_weight", effort_weight, 0.0)
+        self.fail_penalty = check_number("fail_penalty", fail_penalty, 0.0)
         self.density_window_size = check_pair("density_window", density_window, 0.01, 10.0)
         super().__init__(spacing=spacing, control_period=control_period, solver=solver,
                          numba_threads=numba_threads,
@@ -322,9 +328,13 @@ class CarryCupEnv(SphEnv, EzPickle):
         spill = -self.spill_weight * new_spill
         hold = self.hold_bonus if d < self.tolerance else 0.0
         effort = -self.effort_weight * float(np.mean(action**2))
-        return progress + spill + hold + effort, {
+        fail = -self.fail_penalty if self._failed() else 0.0
+        return progress + spill + hold + effort + fail, {
             "reward_progress": progress, "reward_spill": spill, "reward_hold": hold,
-            "reward_effort": effort}
+            "reward_effort": effort, "reward_fail": fail}
+
+    def _failed(self) -> bool:
+        return self.spilled_fraction > 0.5 or self._wall_gap() < self.clearance
 
     def _get_terminated(self) -> bool:
         self.hit_wall = self._wall_gap() < self.clearance
