@@ -135,6 +135,11 @@ def train(args) -> Path:
     if n_batch % cfg.ppo.batch_size:
         raise TrainError(f"ppo.batch_size {cfg.ppo.batch_size} must divide n_steps * n_envs "
                          f"= {n_batch}: change --n-envs or the config")
+    if not 1 <= args.torch_threads <= 256:
+        raise TrainError(f"--torch-threads must be in 1..256, got {args.torch_threads}")
+    # the envs' subprocesses keep the other cores busy during rollouts; torch's own
+    # threads would wait on them (measured: see the README's Training section)
+    torch.set_num_threads(args.torch_threads)
     name = env_id.split("/")[-1]
     out = Path(args.out) if args.out else Path("runs") / (
         f"{name}_seed{args.seed}_{time.strftime('%Y%m%d-%H%M%S')}")
@@ -424,6 +429,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0, help="training seed, 0..999")
     t.add_argument("--config", default=None, help="config TOML (agents/configs/<env>.toml)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, auto")
+    t.add_argument("--torch-threads", type=int, default=1,
+                   help="torch CPU threads of the training process (default 1)")
     t.add_argument("--out", default=None, help="run directory (runs/<env>_seed<seed>_<time>)")
     t.add_argument("--resume", default=None, help="continue from a model .zip")
     t.add_argument("--eval-episodes", type=int, default=20,
