@@ -363,6 +363,8 @@ class Simulation:
             return
         # the velocities of body particles are those after the fluid's impulse
         d0 = 2.0 * self.scene.boundary_depth
+        if not self._may_touch(d0):
+            return
         q = np.ascontiguousarray(self.xb[dyn_particles])
         nb = find_neighbors(q, self.xb, self.grid, d0)
         counts = np.diff(nb.start)
@@ -377,6 +379,28 @@ class Simulation:
         contact_impulses(pa, pb, self.body_of, self.xb, self.body_pos, self.body_vel,
                          self.body_omega, self.body_inv_mass, self.body_inv_inertia,
                          self.body_friction, d0, dt, CONTACT_ITERATIONS, CONTACT_BIAS)
+
+    def _may_touch(self, d0: float) -> bool:
+        """False when no dynamic body's particles can be within ``d0`` of another solid's
+        (bounding circles of the bodies' particles against each other and against the
+        tank's walls), so that the contact search can be skipped; True when unsure."""
+        s = self.scene
+        if s.solids or s.tank is None:
+            return True
+        lo, hi = np.asarray(s.tank.lo), np.asarray(s.tank.hi)
+        depth = s.boundary_depth
+        pos, rad = self.body_pos, self._body_radius
+        for b in range(self.n_bodies):
+            if self.body_kind[b] != DYNAMIC:
+                continue
+            # the tank's particles lie ``depth`` behind its inner walls
+            if np.any(pos[b] - rad[b] - lo + depth <= d0) or \
+                    np.any(hi + depth - pos[b] - rad[b] <= d0):
+                return True
+            for c in range(self.n_bodies):
+                if c != b and math.hypot(*(pos[b] - pos[c])) <= rad[b] + rad[c] + d0:
+                    return True
+        return False
 
     # ---- read-only views ------------------------------------------------------------------
     @property
