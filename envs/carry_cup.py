@@ -128,8 +128,9 @@ class CarryCupEnv(SphEnv, EzPickle):
     | `render_mode`, `render_size` | None, (320, 120) | as FloatUpright-v0 |
 
     ## Version History
-    - v0: a dynamic cup carried by forces, a penalty for ending the episode early (weight support + agent's horizontal force and
-      torque); an earlier draft of v0 moved a kinematic cup along the floor by acceleration.
+    - v0: a dynamic cup carried by forces (weight support + agent's horizontal force and
+      torque), a penalty for ending the episode early; an earlier draft of v0 moved a
+      kinematic cup along the floor by acceleration.
     """
 
     def __init__(self, spacing: float = 0.02, control_period: float = 0.05,
@@ -154,7 +155,8 @@ class CarryCupEnv(SphEnv, EzPickle):
                           tolerance=tolerance, max_spill=max_spill,
                           progress_weight=progress_weight, spill_weight=spill_weight,
                           hold_bonus=hold_bonus, effort_weight=effort_weight,
-                          fail_penalty=fail_penalty, grid_shape=grid_shape, density_window=density_window,
+                          fail_penalty=fail_penalty, grid_shape=grid_shape,
+                          density_window=density_window,
                           solver=solver, numba_threads=numba_threads, render_mode=render_mode,
                           render_size=render_size)
         self.tank_size = check_pair("tank_size", tank_size, 0.2, 10.0)
