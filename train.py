@@ -240,7 +240,8 @@ def plot_learning_curve(out: Path) -> Path | None:
 
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     mon = out / "monitor.csv"
-    if mon.exists():
+    # two header lines, then one line per finished episode (none in a very short run)
+    if mon.exists() and len(mon.read_text().splitlines()) > 2:
         data = np.genfromtxt(mon, delimiter=",", skip_header=2, usecols=(0, 1))
         data = np.atleast_2d(data)
         if data.size and data.shape[1] == 2:
@@ -396,7 +397,7 @@ def evaluate(args) -> None:
 
 
 def record(args) -> None:
-    from sph_gym.render import write_gif, write_video
+    from sph_gym.render import write_video
 
     model, env_id, env_kwargs, norm, model_path = _load_run(Path(args.run), args.which)
 
@@ -410,10 +411,9 @@ def record(args) -> None:
                                 render=True)
     out = Path(args.out) if args.out else model_path.parent / "policy.gif"
     fps = 1.0 / float(_make_env(env_id, env_kwargs).unwrapped.control_period)
-    if out.suffix.lower() == ".gif":
-        write_gif(out, frames, fps=fps)
-    else:
-        write_video(out, frames, fps=fps)
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        raise TrainError(f"--out must end in .gif or .mp4, got {out}")
+    write_video(frames, out, fps=fps)
     print(f"{out}: {len(frames)} frames, returns {np.round(R, 1).tolist()}, "
           f"success {S.tolist()}")
 
