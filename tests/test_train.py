@@ -89,6 +89,7 @@ def test_record_writes_a_gif(tmp_path):
     (["train", "--n-envs", "0"], "--n-envs must be in"),
     (["train", "--seed", "10000"], "--seed must be in"),
     (["train", "--device", "tpu"], "--device must be"),
+    (["train", "--torch-threads", "0"], "--torch-threads must be"),
     (["train", "--config", "missing.toml"], "no training config"),
     (["evaluate", "nowhere"], "no model.zip"),
 ])
