@@ -313,6 +313,17 @@ def _load_run(run: Path, which: str = "best"):
     return model, env_id, env_kwargs, norm, model_path
 
 
+def _trained_policy(model, norm):
+    """``policy(obs, env) -> action``: the model's deterministic action on the observation
+    normalised as in training."""
+
+    def policy(obs, env):
+        a, _ = model.predict(_normalize(norm, obs), deterministic=True)
+        return a
+
+    return policy
+
+
 def _normalize(norm, obs):
     if norm is None or not norm.norm_obs:
         return obs
@@ -350,14 +361,11 @@ def run_episodes(env_id, env_kwargs, policy, episodes: int, seed_start: int,
 
 
 def evaluate_run(run: Path, episodes: int = 20, seed_start: int = EVAL_SEED_START,
-                 baselines: bool = True, which: str = "best") -> list[dict]:
-    model, env_id, env_kwargs, norm, _ = _load_run(run, which)
-
-    def trained(obs, env):
-        a, _ = model.predict(_normalize(norm, obs), deterministic=True)
-        return a
-
-    policies = {"PPO (trained)": trained}
+                 baselines: bool = True, which: str = "best", loaded=None) -> list[dict]:
+    """Rows (policy, mean, std, success, episodes) of seeded episodes; ``loaded`` is a
+    :func:`_load_run` result to reuse."""
+    model, env_id, env_kwargs, norm, _ = loaded or _load_run(run, which)
+    policies = {"PPO (trained)": _trained_policy(model, norm)}
     if baselines:
         policies["zero action"] = lambda obs, env: np.zeros(env.action_space.shape, np.float32)
         policies["random"] = lambda obs, env: env.action_space.sample()
@@ -390,29 +398,26 @@ def format_table(env_id: str, rows: list[dict], episodes: int, seed_start: int) 
 def evaluate(args) -> None:
     if args.episodes < 1:
         raise TrainError(f"--episodes must be positive, got {args.episodes}")
+    loaded = _load_run(Path(args.run), args.which)
     rows = evaluate_run(Path(args.run), args.episodes, args.seed_start,
-                        baselines=not args.no_baselines, which=args.which)
-    _, env_id, _, _, _ = _load_run(Path(args.run), args.which)
-    print(format_table(env_id, rows, args.episodes, args.seed_start))
+                        baselines=not args.no_baselines, loaded=loaded)
+    print(format_table(loaded[1], rows, args.episodes, args.seed_start))
 
 
 def record(args) -> None:
     from sph_gym.render import write_video
 
-    model, env_id, env_kwargs, norm, model_path = _load_run(Path(args.run), args.which)
-
-    def trained(obs, env):
-        a, _ = model.predict(_normalize(norm, obs), deterministic=True)
-        return a
-
     if args.episodes < 1:
         raise TrainError(f"--episodes must be positive, got {args.episodes}")
-    R, S, frames = run_episodes(env_id, env_kwargs, trained, args.episodes, args.seed,
-                                render=True)
+    if args.out and Path(args.out).suffix.lower() not in (".gif", ".mp4"):
+        raise TrainError(f"--out must end in .gif or .mp4, got {args.out}")
+    model, env_id, env_kwargs, norm, model_path = _load_run(Path(args.run), args.which)
     out = Path(args.out) if args.out else model_path.parent / "policy.gif"
-    fps = 1.0 / float(_make_env(env_id, env_kwargs).unwrapped.control_period)
-    if out.suffix.lower() not in (".gif", ".mp4"):
-        raise TrainError(f"--out must end in .gif or .mp4, got {out}")
+    env = _make_env(env_id, env_kwargs)
+    fps = env.metadata["render_fps"]
+    env.close()
+    R, S, frames = run_episodes(env_id, env_kwargs, _trained_policy(model, norm),
+                                args.episodes, args.seed, render=True)
     write_video(frames, out, fps=fps)
     print(f"{out}: {len(frames)} frames, returns {np.round(R, 1).tolist()}, "
           f"success {S.tolist()}")

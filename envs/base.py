@@ -260,6 +260,14 @@ class SphEnv(gym.Env):
         """Extra (polygons, colours) drawn on top, e.g. a target marker."""
         return [], []
 
+    def _target_marker(self, x: float) -> tuple[list, list]:
+        """A green bar half a spacing wide over the tank's height at ``x``."""
+        t = self.sim.scene.tank
+        w = 0.5 * self.spacing
+        marker = np.array([[x - w, t.lo[1]], [x + w, t.lo[1]], [x + w, t.hi[1]],
+                           [x - w, t.hi[1]]])
+        return [marker], [(40, 170, 60)]
+
     def _render_bounds(self):
         t = self.sim.scene.tank
         m = 1.5 * self.spacing  # the walls' particles lie just outside the tank

@@ -165,10 +165,5 @@ class FloatToTargetEnv(WaveTankEnv, EzPickle):
         return {**super()._reset_info(), "target": self.target}
 
     def _render_extras(self):
-        t = self.sim.scene.tank
-        w = 0.5 * self.spacing
-        x = self.target
-        marker = np.array([[x - w, t.lo[1]], [x + w, t.lo[1]], [x + w, t.hi[1]],
-                           [x - w, t.hi[1]]])
-        return [marker], [(40, 170, 60)]
+        return self._target_marker(self.target)
 

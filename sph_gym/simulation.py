@@ -206,6 +206,12 @@ class Simulation:
             float(np.max(np.hypot(*self.body_local[self.body_of == b].T)))
             for b in range(self.n_bodies)])
         self.runaway_speed = self._runaway_speed()
+        # where the tank's particles lie (``boundary_depth`` behind its inner walls), for
+        # _may_touch; None when other static solids make it always search
+        self._tank_particles_box = None
+        if s.tank is not None and not s.solids:
+            self._tank_particles_box = (np.asarray(s.tank.lo, float) - offset,
+                                        np.asarray(s.tank.hi, float) + offset)
 
     def _runaway_speed(self) -> float:
         """A speed no particle of this scene can reach unless the simulation diverged: ten
@@ -384,18 +390,14 @@ class Simulation:
         """False when no dynamic body's particles can be within ``d0`` of another solid's
         (bounding circles of the bodies' particles against each other and against the
         tank's walls), so that the contact search can be skipped; True when unsure."""
-        s = self.scene
-        if s.solids or s.tank is None:
+        if self._tank_particles_box is None:  # static solids, or no tank
             return True
-        lo, hi = np.asarray(s.tank.lo), np.asarray(s.tank.hi)
-        depth = s.boundary_depth
+        lo, hi = self._tank_particles_box
         pos, rad = self.body_pos, self._body_radius
         for b in range(self.n_bodies):
             if self.body_kind[b] != DYNAMIC:
                 continue
-            # the tank's particles lie ``depth`` behind its inner walls
-            if np.any(pos[b] - rad[b] - lo + depth <= d0) or \
-                    np.any(hi + depth - pos[b] - rad[b] <= d0):
+            if np.any(pos[b] - rad[b] - lo <= d0) or np.any(hi - pos[b] - rad[b] <= d0):
                 return True
             for c in range(self.n_bodies):
                 if c != b and math.hypot(*(pos[b] - pos[c])) <= rad[b] + rad[c] + d0:
