@@ -34,7 +34,7 @@ from gymnasium.vector.utils import batch_space, concatenate, create_empty_array
 from numba.typed import List
 
 from sph_gym import SimulationError
-from sph_gym.stepper import advance_many
+from sph_gym.stepper import LAST_SIZE, advance_many
 
 from .base import SphEnv, check_number
 
@@ -69,7 +69,7 @@ class SphVectorEnv(VectorEnv):
         self._batch = None  # the typed list of the simulations' argument tuples
         self._batch_sims: list = []
         self._until = np.zeros(self.num_envs)
-        self._last = np.zeros((self.num_envs, 7))
+        self._last = np.zeros((self.num_envs, LAST_SIZE))
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
 
     # ---- Gymnasium vector API ---------------------------------------------------------

@@ -11,7 +11,11 @@ number of fluid-body pairs, a thin layer around each body.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from .jit import kernel
+from .neighbors import _cell_of, counting_sort
+from .rigid import CORNER_SIN, DYNAMIC, _direction
 
 
 @njit(cache=True)
@@ -119,3 +123,172 @@ def push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, bo
         ry = xb[k, 1] - pos[b, 1]
         vb[k, 0] = vel[b, 0] - omega[b] * ry
         vb[k, 1] = vel[b, 1] + omega[b] * rx
+
+
+# ---- keeping fluid out of solids ------------------------------------------------------
+# The pressure of the Akinci boundary holds the fluid out of a solid only where the fluid
+# is dense enough to be compressed: a particle with few fluid neighbours (a droplet, a
+# splash) feels no pressure until the solid's particles alone raise its density to rest
+# density, and comes to rest about 0.27 spacings inside the true surface (0.34 from the
+# sampled one). A position correction catches those: after every step a fluid particle
+# whose centre is less than KEEP_OUT_MARGIN spacings outside a solid's true surface is put
+# back at that distance along the surface normal, and its velocity into the surface (relative
+# to the solid) is removed, the reaction going to the solid (a perfectly inelastic
+# collision; Ihmsen et al. 2010, "Boundary handling and adaptive time-stepping for PCISPH",
+# sec. 4). Fluid held by pressure rests about half a spacing outside the surface and is
+# never touched.
+KEEP_OUT_MARGIN = 0.1  # spacings
+KEEP_OUT_PASSES = 3  # corrections per particle and step (a concave corner takes two)
+
+
+@njit(cache=True, inline="always")
+def _segment_push(px, py, a, b, xb, target, lim):
+    """Push (> 0, along the outward normal n) that takes point p to ``target`` in front of
+    the sampled segment a -> b, if p lies over the segment between ``lim`` behind it and
+    ``target`` in front; else 0."""
+    ex, ey, length = _direction(xb, a, b)
+    if length == 0.0:
+        return 0.0, 0.0, 0.0
+    rx = px - xb[a, 0]
+    ry = py - xb[a, 1]
+    along = rx * ex + ry * ey
+    if along < 0.0 or along > length:
+        return 0.0, 0.0, 0.0
+    d = rx * ey - ry * ex  # along n = (e_y, -e_x)
+    if d <= -lim or d >= target:
+        return 0.0, 0.0, 0.0
+    return target - d, ey, -ex
+
+
+@njit(cache=True, inline="always")
+def _feature_push(px, py, k, xb, nxt, prv, target, lim):
+    """The smallest push out of the surface features at boundary particle k: the segments
+    k -> next and prev -> k, and, at a convex corner, the corner itself, whose true
+    outline is the meeting of the two segments' offset lines (points in the wedge beyond
+    both segments are inside when they are less than ``target`` in front of both lines).
+    Returns (push, nx, ny), push 0 when p is outside all of them."""
+    best, bx, by = 0.0, 0.0, 0.0
+    j = nxt[k]
+    i = prv[k]
+    if j >= 0:
+        push, nx, ny = _segment_push(px, py, k, j, xb, target, lim)
+        if push > 0.0:
+            best, bx, by = push, nx, ny
+    if i >= 0:
+        push, nx, ny = _segment_push(px, py, i, k, xb, target, lim)
+        if push > 0.0 and (best == 0.0 or push < best):
+            best, bx, by = push, nx, ny
+    if i >= 0 and j >= 0:
+        ix, iy, li = _direction(xb, i, k)
+        ox, oy, lo = _direction(xb, k, j)
+        if li > 0.0 and lo > 0.0 and ix * oy - iy * ox > CORNER_SIN:
+            rx = px - xb[k, 0]
+            ry = py - xb[k, 1]
+            if rx * ix + ry * iy > 0.0 and rx * ox + ry * oy < 0.0:
+                d_in = rx * iy - ry * ix
+                d_out = rx * oy - ry * ox
+                if d_in < target and d_out < target:
+                    if target - d_in <= target - d_out:
+                        push, nx, ny = target - d_in, iy, -ix
+                    else:
+                        push, nx, ny = target - d_out, oy, -ox
+                    if best == 0.0 or push < best:
+                        best, bx, by = push, nx, ny
+    return best, bx, by
+
+
+@njit(cache=True, inline="always")
+def _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max,
+                   xb, nxt, prv, target, lim):
+    """:func:`_feature_push` over the boundary particles within sqrt(r2max) of p: the
+    smallest push and the particle whose feature gives it (-1 if none)."""
+    cx, cy = _cell_of(px, py, lox, loy, inv_cell, nx, ny)
+    best, bx, by, bk = 0.0, 0.0, 0.0, -1
+    c0 = max(cx - 1, 0)
+    c1 = min(cx + 2, nx)
+    for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+        row = gy * nx
+        for s in range(cell_start[row + c0], cell_start[row + c1]):
+            dx = px - sorted_xb[s, 0]
+            dy = py - sorted_xb[s, 1]
+            if dx * dx + dy * dy >= r2max:
+                continue
+            k = order[s]
+            push, ux, uy = _feature_push(px, py, k, xb, nxt, prv, target, lim)
+            if push > 0.0 and (bk < 0 or push < best):
+                best, bx, by, bk = push, ux, uy, k
+    return best, bx, by, bk
+
+
+@kernel()
+def _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max, xb,
+                 nxt, prv, target, lim, flag):
+    """flag[i] = 1 where fluid particle i needs a correction (see keep_fluid_out)."""
+    for i in prange(x.shape[0]):
+        _, _, _, k = _smallest_push(x[i, 0], x[i, 1], sorted_xb, order, cell_start, lox, loy,
+                                    inv_cell, nx, ny, r2max, xb, nxt, prv, target, lim)
+        flag[i] = 1 if k >= 0 else 0
+
+
+@kernel(parallel=False)
+def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass, inv_inertia,
+                   kind, J, L, grid, target, lim, radius):
+    """Put fluid particles that came closer than ``target`` to a solid's sampled surface
+    (its true surface lies ``lim`` = the boundary depth in front of it) back at ``target``,
+    and remove their velocity into the solid (see KEEP_OUT_MARGIN); the solid's particles
+    ``xb`` must be at the poses the fluid's positions ``x`` belong to. A dynamic body takes
+    the reaction at once (``vel``, ``omega``) and adds it to the step's fluid impulse ``J``,
+    ``L``. Candidates are the solid particles within ``radius``; corrections run serially, in
+    particle order (deterministic). Returns (particles corrected, whether a dynamic body
+    took an impulse)."""
+    n = x.shape[0]
+    if n == 0 or xb.shape[0] == 0:
+        return 0, False
+    lox, loy, inv_cell, nx, ny = grid
+    cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny)
+    sorted_xb = np.empty((order.shape[0], 2))
+    for s in range(order.shape[0]):
+        sorted_xb[s, 0] = xb[order[s], 0]
+        sorted_xb[s, 1] = xb[order[s], 1]
+    r2max = radius * radius
+    flag = np.empty(n, dtype=np.int8)
+    _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max, xb, nxt,
+                 prv, target, lim, flag)
+    count = 0
+    pushed_body = False
+    for i in range(n):
+        if flag[i] == 0:
+            continue
+        count += 1
+        for _ in range(KEEP_OUT_PASSES):
+            push, ux, uy, k = _smallest_push(x[i, 0], x[i, 1], sorted_xb, order, cell_start,
+                                             lox, loy, inv_cell, nx, ny, r2max, xb, nxt, prv,
+                                             target, lim)
+            if k < 0:
+                break
+            x[i, 0] += push * ux
+            x[i, 1] += push * uy
+            b = body_of[k]
+            sx, sy, rx, ry = 0.0, 0.0, 0.0, 0.0
+            if b >= 0:  # the solid's velocity where the particle touches it
+                rx = x[i, 0] - pos[b, 0]
+                ry = x[i, 1] - pos[b, 1]
+                sx = vel[b, 0] - omega[b] * ry
+                sy = vel[b, 1] + omega[b] * rx
+            vn = (v[i, 0] - sx) * ux + (v[i, 1] - sy) * uy
+            if vn >= 0.0:
+                continue
+            v[i, 0] -= vn * ux
+            v[i, 1] -= vn * uy
+            if b >= 0 and kind[b] == DYNAMIC:
+                jx = mass * vn * ux  # the solid takes what the particle lost
+                jy = mass * vn * uy
+                lz = rx * jy - ry * jx
+                vel[b, 0] += jx * inv_mass[b]
+                vel[b, 1] += jy * inv_mass[b]
+                omega[b] += lz * inv_inertia[b]
+                J[b, 0] += jx
+                J[b, 1] += jy
+                L[b] += lz
+                pushed_body = True
+    return count, pushed_body

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .boundary import boundary_volumes, contour_links, tank_links, tank_particles
-from .coupling import coupled_pairs, friction_reaction, pressure_reaction
+from .coupling import KEEP_OUT_MARGIN, coupled_pairs, friction_reaction, pressure_reaction
 from .fluid import density_and_factor, drift, first_bad_particle, kick, non_pressure_acceleration
 from .neighbors import Grid, NeighborList, bin_points, find_neighbors
 from .rigid import (
@@ -36,8 +36,9 @@ from .rigid import (
 )
 from .scene import Scene
 from .solvers import SOLVER_CLASSES
-from .stepper import METHOD_DFSPH, METHOD_WCSPH, MOTION_COLUMNS
+from .stepper import LAST_SIZE, METHOD_DFSPH, METHOD_WCSPH, MOTION_COLUMNS
 from .stepper import advance as compiled_advance
+from .stepper import keep_out as compiled_keep_out
 from .stepper import step as compiled_step
 
 STATE_VERSION = 1
@@ -84,6 +85,7 @@ class StepInfo:
     density_error: float  # mean compression max(rho/rho0 - 1, 0) the solver reached
     divergence_error: float  # mean density change per step left by the divergence solve
     max_speed: float  # m/s
+    kept_out: int = 0  # fluid particles put back outside a solid after the step
 
 
 @dataclass
@@ -186,6 +188,7 @@ class Simulation:
         self.boundary_prev = np.ascontiguousarray(np.concatenate(
             [np.where(p_ >= 0, p_ + f, -1) for (_, p_), f in links]))
         self.vb = np.zeros_like(self.xb)
+        self.keep_out = self._keep_out_params(offset)
         self.solid_outlines = [sh.outline() for sh in outlines]
         self._place_bodies(0.0)
 
@@ -260,6 +263,19 @@ class Simulation:
         if s.tank is not None and not s.solids:
             self._tank_particles_box = (np.asarray(s.tank.lo, float) - offset,
                                         np.asarray(s.tank.hi, float) + offset)
+
+    def _keep_out_params(self, depth: float) -> tuple[float, float, float]:
+        """(target, depth, radius) of coupling.keep_fluid_out: fluid particles are held
+        ``target`` in front of a solid's sampled surface (KEEP_OUT_MARGIN spacings outside
+        its true surface, which lies ``depth`` in front of it); a particle within target
+        of a segment is within ``radius`` of one of its ends, or of a corner."""
+        target = depth + KEEP_OUT_MARGIN * self.scene.spacing
+        nxt = self.boundary_next
+        has = np.nonzero(nxt >= 0)[0]
+        longest = float(np.max(np.hypot(*(self.xb[nxt[has]] - self.xb[has]).T))) \
+            if len(has) else 0.0
+        radius = max(math.sqrt(2.0) * target, math.hypot(target, 0.5 * longest))
+        return (float(target), float(depth), radius * (1.0 + 1e-9))
 
     def _runaway_speed(self) -> float:
         """A speed no particle of this scene can reach unless the simulation diverged: ten
@@ -581,11 +597,21 @@ class Simulation:
         self.step_count += 1
         if bad >= 0 or not bodies_ok:
             self._check()  # raises SimulationError with the message
+        kept = self._keep_out()
         self.last_info = StepInfo(step=self.step_count, time=self.time, dt=dt,
                                   pressure_iterations=p_it, divergence_iterations=div_it,
                                   density_error=p_err, divergence_error=div_err,
-                                  max_speed=math.sqrt(top))
+                                  max_speed=math.sqrt(top), kept_out=kept)
         return self.last_info
+
+    def _keep_out(self) -> int:
+        """End of a step: every solid to its pose at the new time, then fluid particles
+        that came too close to one put back (coupling.keep_fluid_out); returns how many."""
+        self._place_bodies(self.time)
+        if self._compiled is None:
+            self._compiled = self._compiled_args()
+        fluid, bnd, bodies, _, params, grid = self._compiled
+        return int(compiled_keep_out(fluid, bnd, bodies, params, grid))
 
     def _compiled_args(self) -> tuple:
         """The argument tuples of sph_gym.stepper.step: this simulation's own arrays
@@ -627,7 +653,7 @@ class Simulation:
                   float(self.contact_reach), float(self.contact_radius), _grid_tuple(cg),
                   int(CONTACT_ITERATIONS), float(CONTACT_BIAS), box,
                   np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64),
-                  float(self.runaway_speed))
+                  float(self.runaway_speed), self.keep_out)
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid)
 
     def advance(self, until: float) -> StepInfo | None:
@@ -642,7 +668,7 @@ class Simulation:
         if args is None:
             infos = self.run(until)
             return infos[-1] if infos else self.last_info
-        last = np.zeros(7)
+        last = np.zeros(LAST_SIZE)
         n = compiled_advance(*args, float(until), last)
         return self.advance_done(n, last)
 
@@ -676,7 +702,7 @@ class Simulation:
                                   pressure_iterations=int(last[1]),
                                   divergence_iterations=int(last[3]), density_error=p_err,
                                   divergence_error=float(last[4]),
-                                  max_speed=math.sqrt(last[5]))
+                                  max_speed=math.sqrt(last[5]), kept_out=int(last[7]))
         return self.last_info
 
     def _motion_table(self) -> np.ndarray | None:
@@ -737,10 +763,11 @@ class Simulation:
         self.time += dt
         self.step_count += 1
         max_speed = self._check()
+        kept = self._keep_out()
         self.last_info = StepInfo(step=self.step_count, time=self.time, dt=dt,
                                   pressure_iterations=p_it, divergence_iterations=div_it,
                                   density_error=p_err, divergence_error=div_err,
-                                  max_speed=max_speed)
+                                  max_speed=max_speed, kept_out=kept)
         return self.last_info
 
     def run(self, until: float, callback=None, progress: bool = False) -> list[StepInfo]:

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .coupling import coupled_pairs, friction_reaction, pressure_reaction
+from .coupling import coupled_pairs, friction_reaction, keep_fluid_out, pressure_reaction
 from .fluid import (
     apply_pressure,
     density_and_factor,
@@ -192,7 +192,7 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
     K, K_div, rate, kappa, res = solver
     (ts_params, V, mass, mirror, rho0, h, nu, friction_nu, divergence_solver, warm,
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
-     contact_bias, box, lo, hi, runaway) = params
+     contact_bias, box, lo, hi, runaway, _) = params
     method = int(ts_params[0])
     lox, loy, inv_cell, nx, ny = grid
     n_bodies = pos.shape[0]
@@ -268,12 +268,32 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
     return dt, pressure_peak, p_it, p_err, div_it, div_err, bad, cause, top, ok
 
 
+@kernel(parallel=False)
+def keep_out(fluid, bnd, bodies, params, grid):
+    """Simulation._keep_out: after a step, with every solid at its new pose, fluid
+    particles closer to a solid than the boundary's pressure holds them are put back
+    (coupling.keep_fluid_out); a dynamic body that took their impulse has its particles'
+    velocities renewed. Returns the number of particles corrected."""
+    x, v = fluid[0], fluid[1]
+    xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, nxt, prv = bnd
+    (pos, angle, vel, omega, inv_mass, inv_inertia, kind, friction, force, force_point,
+     torque, radius, J_step, L_step) = bodies
+    mass = params[2]
+    target, lim, reach = params[26]
+    count, pushed = keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
+                                   inv_inertia, kind, J_step, L_step, grid, target, lim, reach)
+    if pushed:
+        place_particles(first, body_local, body_of, pos, angle, vel, omega, xb, vb)
+    return count
+
+
 # ---- many steps in one call ------------------------------------------------------------
 # The prescribed motion of a kinematic body as numbers (Simulation._motion_table), per
 # body: [kind, start, amplitude x, amplitude y, angle amplitude, period, phase, ramp]; kind
 # 0: no motion, 1: an sph_gym.rigid.Oscillation, 2: a DelayedOscillation (of t - start,
 # at rest until ``start``)
 MOTION_COLUMNS = 8
+LAST_SIZE = 8  # the diagnostics advance() leaves in ``last``
 
 
 @njit(cache=True)
@@ -329,8 +349,8 @@ def advance(fluid, bnd, bodies, solver, params, grid, motion, pos0, gravity, clo
     :func:`step`) while ``clock[0] < until - 1e-12``. ``clock`` = [time, dt, pressure
     peak, step count] is updated; ``last`` receives the last step's diagnostics [dt,
     pressure iterations, pressure error, divergence iterations, divergence error, largest
-    squared speed, status (0 ok, 1 a bad fluid particle, 2 a bad body)]. Stops after the
-    first bad step. Returns the number of steps taken."""
+    squared speed, status (0 ok, 1 a bad fluid particle, 2 a bad body), fluid particles
+    kept out of solids]. Stops after the first bad step. Returns the number of steps taken."""
     xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, _, _ = bnd
     pos, angle, vel, omega = bodies[0], bodies[1], bodies[2], bodies[3]
     n = 0
@@ -351,6 +371,10 @@ def advance(fluid, bnd, bodies, solver, params, grid, motion, pos0, gravity, clo
         last[6] = 1.0 if bad >= 0 else (2.0 if not ok else 0.0)
         if last[6] != 0.0:
             break
+        if pos.shape[0] > 0:
+            place_kinematic(clock[0], motion, pos0, pos, angle, vel, omega)
+            place_particles(first, body_local, body_of, pos, angle, vel, omega, xb, vb)
+        last[7] = keep_out(fluid, bnd, bodies, params, grid)
     return n
 
 

@@ -38,19 +38,10 @@ def test_heavy_body_sinks_and_does_not_enter_the_floor(heavy):
     assert heavy.min_gap > 0.75, heavy.min_gap
 
 
-LONE_DROPLETS = (
-    "open defect (issue 3): a lone droplet (no fluid neighbours) that lands on a body sinks "
-    "until the body's particles alone give it rest density, up to ~0.27 dx inside the true "
-    "surface, never through the boundary layer 0.61 dx behind it; whether a run has such a "
-    "droplet is chaotic: these runs had none until the neighbour search's kernel values "
-    "changed in their last bit")
-
-
 def test_no_fluid_particle_ever_passes_a_sinking_body_s_boundary_layer(heavy):
     assert heavy.max_depth < heavy.layer_depth, (heavy.max_depth, heavy.layer_depth)
 
 
-@pytest.mark.xfail(strict=True, reason=LONE_DROPLETS + " (measured: 4 particle-steps)")
 def test_no_fluid_particle_ever_inside_a_sinking_body(heavy):
     assert heavy.fluid_inside == 0
 
@@ -87,8 +78,6 @@ def test_no_fluid_through_a_thin_fast_kinematic_plate_s_boundary_layer(thin_fast
     assert depth < layer, (depth, layer)
 
 
-@pytest.mark.xfail(strict=True, reason=LONE_DROPLETS + " (measured: 67 particle-steps, "
-                   "0.27 dx deep)")
 def test_no_fluid_inside_a_thin_fast_kinematic_plate(thin_fast):
     assert thin_fast[0] == 0
 

@@ -9,6 +9,7 @@ import pytest
 from sph_gym import Box, Circle, Fluid, FluidBlock, Scene, Simulation, Solid, Solver, Tank
 from sph_gym.rigid import Body, Oscillation
 from sph_gym.simulation import SimulationError
+from sph_gym.stepper import LAST_SIZE
 
 
 def crowded(method: str, solids: bool = False) -> Scene:
@@ -109,7 +110,7 @@ def test_advance_many_is_bit_identical_to_one_by_one():
     sims = List()
     for sim in batch:
         sims.append(sim.advance_args())
-    last = np.zeros((3, 7))
+    last = np.zeros((3, LAST_SIZE))
     steps = np.zeros(3, dtype=np.int64)
     advance_many(sims, until, last, steps)
     for k, (a, b) in enumerate(zip(batch, alone, strict=True)):
