@@ -134,8 +134,8 @@ def push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, bo
 # whose centre is less than KEEP_OUT_MARGIN spacings outside a solid's true surface is put
 # back at that distance along the surface normal, and its velocity into the surface (relative
 # to the solid) is removed, the reaction going to the solid (a perfectly inelastic
-# collision; Ihmsen et al. 2010, "Boundary handling and adaptive time-stepping for PCISPH",
-# sec. 4). Fluid held by pressure rests about half a spacing outside the surface and is
+# collision, as in Ihmsen et al. 2010, "Boundary handling and adaptive time-stepping for
+# PCISPH"). Fluid held by pressure rests about half a spacing outside the surface and is
 # never touched.
 KEEP_OUT_MARGIN = 0.1  # spacings
 KEEP_OUT_PASSES = 3  # corrections per particle and step (a concave corner takes two)
@@ -232,15 +232,17 @@ def _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2
 
 @kernel(parallel=False)
 def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass, inv_inertia,
-                   kind, J, L, grid, target, lim, radius):
+                   kind, J, L, grid, keep):
     """Put fluid particles that came closer than ``target`` to a solid's sampled surface
-    (its true surface lies ``lim`` = the boundary depth in front of it) back at ``target``,
-    and remove their velocity into the solid (see KEEP_OUT_MARGIN); the solid's particles
-    ``xb`` must be at the poses the fluid's positions ``x`` belong to. A dynamic body takes
-    the reaction at once (``vel``, ``omega``) and adds it to the step's fluid impulse ``J``,
-    ``L``. Candidates are the solid particles within ``radius``; corrections run serially, in
-    particle order (deterministic). Returns (particles corrected, whether a dynamic body
-    took an impulse)."""
+    back at ``target``, and remove their velocity into the solid (see KEEP_OUT_MARGIN);
+    the solid's particles ``xb`` must be at the poses the fluid's positions ``x`` belong to.
+    A dynamic body takes the reaction at once (``vel``, ``omega``) and adds it to the step's
+    fluid impulse ``J``, ``L``. ``keep`` = (target; lim, how far behind a sampled surface a
+    particle still counts as having come through it (the boundary depth); radius, within
+    which lie the solid particles whose features may hold a particle). Corrections run
+    serially, in particle order (deterministic). Returns (particles corrected, whether a
+    dynamic body took an impulse)."""
+    target, lim, radius = keep
     n = x.shape[0]
     if n == 0 or xb.shape[0] == 0:
         return 0, False

@@ -5,7 +5,7 @@
 
     neighbours -> densities and DFSPH factors -> divergence-free solve ->
     non-pressure forces -> CFL time step -> velocity kick -> pressure solve ->
-    positions drift -> checks
+    positions drift -> checks -> solids to their new poses, fluid kept out of them
 
 The state is plain numpy arrays; :meth:`Simulation.save` writes all of it, and a run
 continued from a saved state is bit-identical to one that never stopped.
@@ -188,7 +188,6 @@ class Simulation:
         self.boundary_prev = np.ascontiguousarray(np.concatenate(
             [np.where(p_ >= 0, p_ + f, -1) for (_, p_), f in links]))
         self.vb = np.zeros_like(self.xb)
-        self.keep_out = self._keep_out_params(offset)
         self.solid_outlines = [sh.outline() for sh in outlines]
         self._place_bodies(0.0)
 
@@ -221,6 +220,7 @@ class Simulation:
         lo, hi = s.domain
         self.domain = (lo, hi)
         self.grid = Grid.covering(lo - self.h, hi + self.h, self.h)
+        self.keep_out = self._keep_out_params(offset)
         # contacts: two solids' true surfaces touch when their sampled surfaces are
         # contact_distance apart; contacts are made up to contact_reach; a particle at that
         # distance in front of a segment of another solid (at most ``spacing`` long) is
@@ -264,8 +264,8 @@ class Simulation:
             self._tank_particles_box = (np.asarray(s.tank.lo, float) - offset,
                                         np.asarray(s.tank.hi, float) + offset)
 
-    def _keep_out_params(self, depth: float) -> tuple[float, float, float]:
-        """(target, depth, radius) of coupling.keep_fluid_out: fluid particles are held
+    def _keep_out_params(self, depth: float) -> tuple:
+        """The ``keep`` tuple of coupling.keep_fluid_out: fluid particles are held
         ``target`` in front of a solid's sampled surface (KEEP_OUT_MARGIN spacings outside
         its true surface, which lies ``depth`` in front of it); a particle within target
         of a segment is within ``radius`` of one of its ends, or of a corner."""
@@ -275,6 +275,9 @@ class Simulation:
         longest = float(np.max(np.hypot(*(self.xb[nxt[has]] - self.xb[has]).T))) \
             if len(has) else 0.0
         radius = max(math.sqrt(2.0) * target, math.hypot(target, 0.5 * longest))
+        if radius > self.grid.cell:  # the search looks at the 3 x 3 cells around a particle
+            raise ValueError(f"boundary particles {longest:.3g} m apart: keeping fluid out "
+                             f"needs them at most {self.grid.cell:.3g} m apart")
         return (float(target), float(depth), radius * (1.0 + 1e-9))
 
     def _runaway_speed(self) -> float:

@@ -278,10 +278,8 @@ def keep_out(fluid, bnd, bodies, params, grid):
     xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, nxt, prv = bnd
     (pos, angle, vel, omega, inv_mass, inv_inertia, kind, friction, force, force_point,
      torque, radius, J_step, L_step) = bodies
-    mass = params[2]
-    target, lim, reach = params[26]
-    count, pushed = keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
-                                   inv_inertia, kind, J_step, L_step, grid, target, lim, reach)
+    count, pushed = keep_fluid_out(x, v, params[2], xb, nxt, prv, body_of, pos, vel, omega,
+                                   inv_mass, inv_inertia, kind, J_step, L_step, grid, params[26])
     if pushed:
         place_particles(first, body_local, body_of, pos, angle, vel, omega, xb, vb)
     return count

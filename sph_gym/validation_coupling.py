@@ -353,7 +353,7 @@ class CrowdResult:
         ok = self.error is None
         out = [Measure("ran without diverging", float(ok), "1", "1", ok),
                Measure("fluid particle-steps with the centre inside a body's outline",
-                       float(self.fluid_inside), "0", "reported", None),
+                       float(self.fluid_inside), "0", "0", ok and self.fluid_inside == 0),
                Measure("deepest fluid particle centre inside a body / dx", self.max_depth,
                        "0", f"< {self.layer_depth:.2f}, the boundary layer's depth (leaking "
                        "through reaches the layer)", ok and self.max_depth < self.layer_depth),
