@@ -25,6 +25,12 @@ What is measured (benchmarks/README.md explains every column):
   (``boundaryHandlingMethod=0``), and at r = 0.00625 also with its default volume-map
   boundaries. ``SPH_GYM_SPLASH_PRELOAD`` (or ``--peer-preload``) sets its ``LD_PRELOAD``.
 
+* PySPH, when a Python with PySPH is named (``--pysph-python`` or the environment variable
+  ``SPH_GYM_PYSPH_PYTHON``): PySPH's own 2D dam break example (``dam_break_2d``, WCSPH,
+  dx 0.03) through ``benchmarks/pysph_bench.py``, and beside it sph-gym's DFSPH on the same
+  tank, column, spacing and gravity (:func:`pysph_scene`), for the same ``--pysph-sim-time``
+  simulated seconds, in a second table. ``--pysph-only`` skips everything else.
+
 Both codes run with ``--threads`` threads (``NUMBA_NUM_THREADS`` and ``OMP_NUM_THREADS``).
 A run counts as diverged when a fluid particle is faster than 100 m/s, is more than one
 particle radius outside the tank, or the simulation raises :class:`SimulationError`.
@@ -75,6 +81,17 @@ PEER_MARK = "SPLASH_RESULT "
 PEER_ENV = "SPH_GYM_SPLASH_PYTHON"
 PRELOAD_ENV = "SPH_GYM_SPLASH_PRELOAD"
 PEER_DRIVER = Path(__file__).resolve().parents[1] / "benchmarks" / "splash_bench.py"
+# PySPH's 2D dam break example, pysph.examples.dam_break_2d (its module constants)
+PYSPH_DX = 0.03  # m, the example's particle spacing
+PYSPH_TANK = (4.0, 4.0)  # m, width and wall height of its open tank
+PYSPH_COLUMN = (1.0, 2.0)  # m, nominal width and height of its water column
+# s: the collapse, until just before the front hits the far wall (about 0.68 s). The
+# example runs to 2.5 s, but its WCSPH blows up after that impact (speeds of hundreds of
+# m/s near 0.9 s) and the process then crashes in its neighbour search.
+PYSPH_SIM_TIME = 0.6
+PYSPH_MARK = "PYSPH_RESULT "
+PYSPH_ENV = "SPH_GYM_PYSPH_PYTHON"
+PYSPH_DRIVER = PEER_DRIVER.with_name("pysph_bench.py")
 
 
 class BenchError(RuntimeError):
@@ -99,6 +116,35 @@ def reference_scene(radius: float, solver: str = "dfsph") -> Scene:
                       cfl=0.4, dt_max=5e-3),
         tank=Tank(lo=TANK_LO, hi=TANK_HI, closed_top=True),
         blocks=[FluidBlock(lo=BLOCK_LO, hi=BLOCK_HI)],
+    ).validate()
+
+
+def pysph_scene(solver: str = "dfsph", dx: float = PYSPH_DX) -> Scene:
+    """PySPH's 2D dam break (``pysph.examples.dam_break_2d``) for sph-gym, at spacing ``dx``,
+    with the solver, fluid and time-step settings of :func:`reference_scene`.
+
+    The tank is PySPH's: 4 m wide, walls 4 m high, open at the top. The fluid side of its
+    walls is taken on its innermost layer of wall particles (x = 0, y = 0): PySPH's first
+    fluid particles sit one dx from that layer, sph-gym's half a spacing from its wall.
+    PySPH's right-wall layer is at x = 4.02 at dx 0.03, so its fluid sees a tank 3.99 m
+    wide against 4 m here. PySPH's ``get_2d_block`` puts
+    ``int(w / dx) + 1`` particles on each side of the nominal 1 m x 2 m column, slightly
+    closer than dx (34 x 67 = 2278 at dx 0.03); here the column holds the same number of
+    particles on sph-gym's lattice of spacing dx (1.02 m x 2.01 m), so the fluid mass,
+    ``2278 dx^2 rho0``, is the same too."""
+    if not dx > 0:
+        raise BenchError(f"particle spacing must be positive, got {dx}")
+    width, height = (int(side / dx) * dx + dx for side in PYSPH_COLUMN)
+    return Scene(
+        spacing=dx,
+        end_time=PYSPH_SIM_TIME,
+        gravity=(0.0, -9.81),
+        fluid=Fluid(density=1000.0, viscosity=0.01),
+        solver=reference_scene(0.5 * dx, solver).solver,
+        tank=Tank(lo=(0.0, 0.0), hi=PYSPH_TANK, closed_top=False),
+        blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, height))],
+        # room above the open top for the jet up the far wall (PySPH's domain is unbounded)
+        domain_lo=(-0.5, -0.5), domain_hi=(PYSPH_TANK[0] + 0.5, 3.0 * PYSPH_TANK[1]),
     ).validate()
 
 
@@ -129,19 +175,29 @@ def run_one(radius: float, sim_time: float, solver: str = "dfsph",
             wall_limit: float = math.inf) -> dict:
     """Time the reference scene at ``radius`` for ``sim_time`` simulated seconds, in this
     process. Returns one row of the table (see benchmarks/README.md for the keys)."""
+    return run_scene(reference_scene(radius, solver), sim_time, wall_limit)
+
+
+def run_scene(scene: Scene, sim_time: float, wall_limit: float = math.inf) -> dict:
+    """Time ``scene`` for ``sim_time`` simulated seconds, in this process; its particle
+    radius is half its spacing, and a fluid particle more than that outside the tank
+    (below, beside, or above a closed top) has escaped."""
     import numba
 
     rss_before = peak_rss_mib()
-    scene = reference_scene(radius, solver)
+    radius = 0.5 * scene.spacing
     t0 = time.perf_counter()
     sim = Simulation(scene)
     build_s = time.perf_counter() - t0
     row: dict = dict(code="sph-gym", version=__version__, boundary=OURS_BOUNDARY,
-                     solver=solver, radius=radius, spacing=scene.spacing, n_fluid=sim.n_fluid,
-                     n_boundary=sim.n_boundary, requested_sim_time=sim_time, build_s=build_s,
+                     solver=scene.solver.method, radius=radius, spacing=scene.spacing,
+                     n_fluid=sim.n_fluid, n_boundary=sim.n_boundary,
+                     requested_sim_time=sim_time, build_s=build_s,
                      numba_threads=numba.get_num_threads())
-    lo = np.asarray(TANK_LO) - radius
-    hi = np.asarray(TANK_HI) + radius
+    lo = np.asarray(scene.tank.lo) - radius
+    hi = np.asarray(scene.tank.hi) + radius
+    if not scene.tank.closed_top:
+        hi[1] = np.inf
     rho0 = scene.fluid.density
     dts: list[float] = []
     p_it: list[int] = []
@@ -269,14 +325,18 @@ def measure_compile(threads: int, solver: str, cache_dir: str, timeout: float) -
 
 
 def run_ours(radius: float, sim_time: float, solver: str, threads: int, timeout: float,
-             cache_dir: str | None) -> dict:
-    cmd = [sys.executable, "-m", "sph_gym.bench", "--one", repr(radius), "--sim-time",
-           repr(sim_time), "--solver", solver, "--wall-limit", repr(max(timeout - 60.0, 1.0))]
+             cache_dir: str | None, pysph: bool = False) -> dict:
+    """One sph-gym run in a fresh process: the reference scene at ``radius``, or, with
+    ``pysph``, PySPH's dam break (:func:`pysph_scene`, whose spacing ignores ``radius``)."""
+    scene = ["--one-pysph"] if pysph else ["--one", repr(radius)]
+    cmd = [sys.executable, "-m", "sph_gym.bench", *scene, "--sim-time", repr(sim_time),
+           "--solver", solver, "--wall-limit", repr(max(timeout - 60.0, 1.0))]
     extra = {"NUMBA_CACHE_DIR": cache_dir} if cache_dir else {}
     result, err = _run_child(cmd, _env(threads, **extra), timeout, ONE_MARK)
     if result is None:
-        return dict(code="sph-gym", boundary=OURS_BOUNDARY, radius=radius,
-                    requested_sim_time=sim_time, stable=False, failed=err)
+        return dict(code="sph-gym", boundary=OURS_BOUNDARY, solver=solver,
+                    radius=0.5 * PYSPH_DX if pysph else radius, requested_sim_time=sim_time,
+                    stable=False, failed=err)
     return result
 
 
@@ -306,17 +366,47 @@ def run_peer(python: str, radius: float, sim_time: float, boundary: int | None, 
     return result
 
 
+def run_pysph(python: str, sim_time: float, threads: int, timeout: float,
+              driver: Path = PYSPH_DRIVER) -> dict:
+    """PySPH's own 2D dam break through benchmarks/pysph_bench.py. On one thread it runs
+    PySPH's default serial build (as fast as its OpenMP build on one thread), on more its
+    OpenMP build with ``OMP_NUM_THREADS`` = ``threads``."""
+    cmd = [python, str(driver), "--sim-time", repr(sim_time), "--wall-limit",
+           repr(max(timeout - 60.0, 1.0))]
+    if threads == 1:
+        cmd.append("--no-openmp")
+    result, err = _run_child(cmd, _env(threads), timeout, PYSPH_MARK)
+    if result is None or "error" in result:
+        return dict(code="PySPH", scheme="wcsph", dx=PYSPH_DX, requested_sim_time=sim_time,
+                    stable=False, failed=err or result.get("error", "failed"))
+    result["requested_sim_time"] = sim_time
+    if err:
+        result["failed"] = err
+    return result
+
+
+def _resolve_python(flag: str | None, flag_name: str, env: str, package: str,
+                    disabled_by: str) -> str | None:
+    python = flag or os.environ.get(env) or None
+    if python is not None and shutil.which(python) is None and not os.access(python, os.X_OK):
+        src = flag_name if flag else f"${env}"
+        raise BenchError(f"{src} {python!r} is not an executable: point it at the python of "
+                         f"the virtualenv where {package} is installed "
+                         f"(see benchmarks/README.md){disabled_by}")
+    return python
+
+
 def resolve_peer(flag: str | None, disabled: bool) -> str | None:
     """The peer's Python: ``--peer-python``, else $SPH_GYM_SPLASH_PYTHON, else none."""
     if disabled:
         return None
-    python = flag or os.environ.get(PEER_ENV) or None
-    if python is not None and shutil.which(python) is None and not os.access(python, os.X_OK):
-        src = "--peer-python" if flag else f"${PEER_ENV}"
-        raise BenchError(f"{src} {python!r} is not an executable: point it at the python of "
-                         "the virtualenv where pysplishsplash is installed "
-                         "(see benchmarks/README.md), or pass --no-peer")
-    return python
+    return _resolve_python(flag, "--peer-python", PEER_ENV, "pysplishsplash",
+                           ", or pass --no-peer")
+
+
+def resolve_pysph(flag: str | None) -> str | None:
+    """PySPH's Python: ``--pysph-python``, else $SPH_GYM_PYSPH_PYTHON, else none."""
+    return _resolve_python(flag, "--pysph-python", PYSPH_ENV, "PySPH", "")
 
 
 # ---- the table ----------------------------------------------------------------------------
@@ -336,6 +426,8 @@ def outcome(row: dict) -> str:
     if not row.get("stable", False):
         why = row.get("diverged_because") or "unstable"
         parts.append(f"DIVERGED ({why if len(why) <= 160 else why[:157] + '...'})")
+    if row.get("stopped_diverged_at") is not None:
+        parts.append(f"stopped there, at {row['stopped_diverged_at']:.3g} s")
     if row.get("stopped_by_wall_limit"):
         parts.append(f"stopped by wall limit at {_f(row.get('sim_time'), '.3g')} s")
     if row.get("failed"):
@@ -388,6 +480,75 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+PYSPH_COLUMNS = ("code", "scheme", "dx (m)", "fluid", "bnd", "threads", "sim s", "steps",
+                 "mean dt (ms)", "ms/step", "median ms/step", "ns/particle-step",
+                 "wall s/sim s", "PySPH/ours", "setup + 1st step (s)", "max ρ err (%)",
+                 "max speed (m/s)", "escaped", "CPUs busy before (%)", "outcome")
+
+
+def pysph_table_rows(rows: list[dict]) -> list[list[str]]:
+    """Table cells for the PySPH comparison; ``PySPH/ours`` on the PySPH row is its wall
+    seconds per simulated second over sph-gym's (above 1, sph-gym is faster)."""
+    mine = next((r for r in rows if r.get("code") == "sph-gym"), {})
+    cells = []
+    for r in rows:
+        ratio = None
+        if r.get("code") == "PySPH":
+            a, b = r.get("wall_per_sim_s"), mine.get("wall_per_sim_s")
+            ratio = a / b if a and b else None
+            scheme = str(r.get("scheme", "?")).upper()
+            dx = r.get("dx")
+            threads = f"{r['omp_threads']} ({'OpenMP' if r.get('openmp') else 'serial'})" \
+                if r.get("omp_threads") else "—"
+            setup = (r.get("setup_s") or 0.0) + (r.get("first_step_s") or 0.0) \
+                if r.get("setup_s") is not None else None
+        else:
+            scheme = f"{str(r.get('solver', '?')).upper()} (0.1 % ρ err)"
+            dx = r.get("spacing")
+            threads = _f(r.get("numba_threads"))
+            setup = (r.get("build_s") or 0.0) + (r.get("warmup_s") or 0.0) \
+                if r.get("build_s") is not None else None
+        setup_text = _f(setup, ".2f")
+        if r.get("compiled"):
+            setup_text += " (compiled)"
+        dt = r.get("mean_dt")
+        comp = r.get("max_compression")
+        busy = r.get("cpu_busy_before")
+        cells.append([
+            r.get("code", "?"), scheme, _f(dx, "g"), _f(r.get("n_fluid")),
+            _f(r.get("n_boundary")), threads, _f(r.get("sim_time"), ".3g"), _f(r.get("steps")),
+            _f(1e3 * dt if dt else None, ".3g"), _f(r.get("ms_per_step"), ".3g"),
+            _f(r.get("median_ms_per_step"), ".3g"), _f(r.get("ns_per_particle_step"), ".0f"),
+            _f(r.get("wall_per_sim_s"), ".3g"), _f(ratio, ".2f"), setup_text,
+            _f(100.0 * comp if comp is not None else None, ".3f"),
+            _f(r.get("max_speed"), ".3g"), _f(r.get("escaped_max")),
+            _f(100.0 * busy if busy is not None else None, ".0f"), outcome(r),
+        ])
+    return cells
+
+
+def format_pysph(rows: list[dict], sim_time: float) -> str:
+    """The PySPH comparison: a heading that says what differs, and a two-row table."""
+    lines = [
+        "## Beside PySPH: its 2D dam break example (pysph.examples.dam_break_2d)",
+        "",
+        f"Same tank ({PYSPH_TANK[0]:g} m x {PYSPH_TANK[1]:g} m, open top), water column "
+        f"({PYSPH_COLUMN[0]:g} m x {PYSPH_COLUMN[1]:g} m nominal, the same particle count), "
+        f"spacing, gravity and {sim_time:g} simulated s, same threads. The schemes differ: "
+        "PySPH runs its example's default, WCSPH (weakly compressible: a stiff equation of "
+        "state, the time step set by its artificial sound speed); sph-gym runs DFSPH "
+        "(incompressible to 0.1 % density error, CFL time step). Their time steps differ "
+        "several-fold, so wall seconds per simulated second is the fair figure; "
+        "ns/particle-step counts steps of each code's own size.",
+        "",
+        "| " + " | ".join(PYSPH_COLUMNS) + " |",
+        "|" + "---|" * len(PYSPH_COLUMNS),
+    ]
+    for cells in pysph_table_rows(rows):
+        lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
+    return "\n".join(lines)
+
+
 def linear_cost(rows: list[dict], code: str = "sph-gym", boundary: str | None = None) -> dict:
     """ns per particle-step at the finest radius / at the coarsest (1 = linear cost)."""
     sel = [r for r in rows if r.get("code") == code and r.get("ns_per_particle_step")
@@ -423,23 +584,33 @@ def format_compile(compile_times: dict) -> str:
 
 
 def reproduce_command(args: argparse.Namespace, peer_python: str | None,
-                      preload: str | None) -> str:
+                      preload: str | None, pysph_python: str | None = None) -> str:
     """The command line that repeats this benchmark, with every setting spelled out."""
     env = []
     if peer_python and not args.peer_python:
         env.append(f"{PEER_ENV}={shlex.quote(peer_python)}")
+    if pysph_python and not args.pysph_python:
+        env.append(f"{PYSPH_ENV}={shlex.quote(pysph_python)}")
     if preload and not args.peer_preload:
         env.append(f"{PRELOAD_ENV}={shlex.quote(preload)}")
-    cmd = ["python", "-m", "sph_gym.bench", "--radii", *map(repr, args.radii)]
-    if args.sim_time is not None:
+    cmd = ["python", "-m", "sph_gym.bench"]
+    if not args.pysph_only:
+        cmd += ["--radii", *map(repr, args.radii)]
+    if args.sim_time is not None and not args.pysph_only:
         cmd += ["--sim-time", repr(args.sim_time)]
     cmd += ["--threads", str(args.threads), "--solver", args.solver]
     if args.peer_python:
         cmd += ["--peer-python", args.peer_python]
     if args.peer_preload:
         cmd += ["--peer-preload", args.peer_preload]
-    if peer_python is None:
+    if peer_python is None and not args.pysph_only:
         cmd += ["--no-peer"]
+    if args.pysph_python:
+        cmd += ["--pysph-python", args.pysph_python]
+    if pysph_python is not None:
+        cmd += ["--pysph-sim-time", repr(args.pysph_sim_time)]
+    if args.pysph_only:
+        cmd += ["--pysph-only"]
     if args.skip_compile_time:
         cmd += ["--skip-compile-time"]
     if args.timeout != DEFAULT_TIMEOUT:
@@ -452,30 +623,38 @@ def reproduce_command(args: argparse.Namespace, peer_python: str | None,
 def format_report(result: dict) -> str:
     """The whole printed report: header, compile times, table, linear-cost checks."""
     m = result["machine"]
+    pysph_rows = result.get("pysph_rows", [])
     busy = ""
-    fractions = [r["cpu_busy_before"] for r in result["rows"]
+    fractions = [r["cpu_busy_before"] for r in result["rows"] + pysph_rows
                  if r.get("cpu_busy_before") is not None]
     if fractions and max(fractions) > BUSY_WARNING:
         busy = (f"\n\nWARNING: other work kept the CPUs busy before some runs (up to "
                 f"{100 * max(fractions):.0f} % of all CPU time in the 0.5 s before a run; "
                 f"1-min load average {_f(m['load_before'], '.2f')} at the start): timings are "
                 "unreliable, parallel loops suffer most; rerun on an idle machine.")
-    times = ", ".join(f"r = {r}: {t:g} s" for r, t in result["sim_times"].items())
-    lines = [
-        "## sph-gym benchmark: reference 2D dam break",
-        "",
-        f"{m['platform']}, {m['cpus']} CPUs, {result['threads']} threads for both codes; "
-        f"solver {result['solver']}; simulated time per radius: {times}.{busy}",
-        "",
-        format_compile(result["compile"]),
-        "",
-        format_table(result["rows"]),
-        "",
-    ]
-    for check in result["linear_cost"]:
-        lines.append(format_linear(check))
-    if not any(r.get("code") != "sph-gym" for r in result["rows"]):
-        lines.append(f"Peer not run (give --peer-python or set ${PEER_ENV}).")
+    machine = (f"{m['platform']}, {m['cpus']} CPUs, {result['threads']} threads for both "
+               f"codes; solver {result['solver']}")
+    if result.get("pysph_only"):
+        lines = ["## sph-gym benchmark beside PySPH", "", f"{machine}.{busy}", "",
+                 format_compile(result["compile"])]
+    else:
+        times = ", ".join(f"r = {r}: {t:g} s" for r, t in result["sim_times"].items())
+        lines = [
+            "## sph-gym benchmark: reference 2D dam break",
+            "",
+            f"{machine}; simulated time per radius: {times}.{busy}",
+            "",
+            format_compile(result["compile"]),
+            "",
+            format_table(result["rows"]),
+            "",
+        ]
+        for check in result["linear_cost"]:
+            lines.append(format_linear(check))
+        if not any(r.get("code") != "sph-gym" for r in result["rows"]):
+            lines.append(f"Peer not run (give --peer-python or set ${PEER_ENV}).")
+    if pysph_rows:
+        lines += ["", format_pysph(pysph_rows, result["pysph_sim_time"])]
     lines += ["", "Reproduce with:", "", "    " + result["command"]]
     return "\n".join(lines)
 
@@ -522,7 +701,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m sph_gym.bench",
         description="Benchmark the reference 2D dam break at several particle radii, beside "
-                    "the peer SPlisHSPlasH when it is installed (see benchmarks/README.md).")
+                    "the peer SPlisHSPlasH when it is installed, and PySPH's 2D dam break "
+                    "beside PySPH when it is (see benchmarks/README.md).")
     ap.add_argument("--radii", type=float, nargs="+", default=list(DEFAULT_RADII),
                     metavar="R", help="peer particle radii r, m; our spacing is 2 r "
                                       "(default: %(default)s)")
@@ -537,6 +717,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--peer-preload", default=None, metavar="LIB",
                     help=f"LD_PRELOAD for the peer (default: ${PRELOAD_ENV})")
     ap.add_argument("--no-peer", action="store_true", help="do not run the peer")
+    ap.add_argument("--pysph-python", default=None, metavar="PATH",
+                    help="python of a virtualenv with PySPH: also run its 2D dam break "
+                         f"beside sph-gym on the same geometry (default: ${PYSPH_ENV})")
+    ap.add_argument("--pysph-sim-time", type=float, default=PYSPH_SIM_TIME, metavar="T",
+                    help="simulated seconds timed in the PySPH comparison "
+                         "(default %(default)g)")
+    ap.add_argument("--pysph-only", action="store_true",
+                    help="run only the PySPH comparison (and the compile-time probe)")
     ap.add_argument("--skip-compile-time", action="store_true",
                     help="do not measure the Numba compile time")
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
@@ -545,6 +733,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write every number, per-step records included, to this file")
     # hidden: one measurement in this process, printed as one JSON line
     ap.add_argument("--one", type=float, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--one-pysph", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--compile-probe", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--wall-limit", type=float, default=math.inf, help=argparse.SUPPRESS)
     return ap
@@ -556,22 +745,29 @@ def run_benchmark(args: argparse.Namespace, log=None) -> dict:
         if log is not None:
             print(msg, file=log, flush=True)
 
-    peer = resolve_peer(args.peer_python, args.no_peer)
+    peer = resolve_peer(args.peer_python, args.no_peer or args.pysph_only)
     preload = args.peer_preload or os.environ.get(PRELOAD_ENV) or None
     if peer is not None and not PEER_DRIVER.is_file():
         raise BenchError(f"the peer driver {PEER_DRIVER} is missing: run from a checkout of "
                          "sph-gym (it lives in benchmarks/), or pass --no-peer")
+    pysph = resolve_pysph(args.pysph_python)
+    if args.pysph_only and pysph is None:
+        raise BenchError(f"--pysph-only needs PySPH: give --pysph-python or set ${PYSPH_ENV}")
+    if pysph is not None and not PYSPH_DRIVER.is_file():
+        raise BenchError(f"the PySPH driver {PYSPH_DRIVER} is missing: run from a checkout "
+                         f"of sph-gym (it lives in benchmarks/), or unset ${PYSPH_ENV}")
     sim_times = {r: (args.sim_time if args.sim_time is not None else default_sim_time(r))
                  for r in args.radii}
     load_before = _load()
     rows: list[dict] = []
+    pysph_rows: list[dict] = []
     compile_times: dict = {}
     cache = tempfile.mkdtemp(prefix="sph_gym_numba_cache_")
     try:
         if not args.skip_compile_time:
             say("compile time: cold then warm Numba cache ...")
             compile_times = measure_compile(args.threads, args.solver, cache, args.timeout)
-        for r in args.radii:
+        for r in [] if args.pysph_only else args.radii:
             t = sim_times[r]
             say(f"r = {r:g}: sph-gym, {t:g} simulated s ...")
             busy = cpu_busy()
@@ -589,18 +785,34 @@ def run_benchmark(args: argparse.Namespace, log=None) -> dict:
                 busy = cpu_busy()
                 rows.append(run_peer(peer, r, t, b, args.threads, preload, args.timeout))
                 rows[-1]["cpu_busy_before"] = busy
+        if pysph is not None:
+            t = args.pysph_sim_time
+            say(f"PySPH's dam break geometry: sph-gym, {t:g} simulated s ...")
+            busy = cpu_busy()
+            pysph_rows.append(run_ours(0.5 * PYSPH_DX, t, args.solver, args.threads,
+                                       args.timeout, cache if compile_times else None,
+                                       pysph=True))
+            pysph_rows[-1]["cpu_busy_before"] = busy
+            say(f"PySPH's dam break: PySPH, {t:g} simulated s ...")
+            busy = cpu_busy()
+            pysph_rows.append(run_pysph(pysph, t, args.threads, args.timeout))
+            pysph_rows[-1]["cpu_busy_before"] = busy
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     checks = [linear_cost(rows)]
     if peer is not None:
         checks.append(linear_cost(rows, "SPlisHSPlasH", PEER_BOUNDARY_NAMES[PEER_AKINCI]))
-    return dict(
-        command=reproduce_command(args, peer, preload), threads=args.threads,
+    result = dict(
+        command=reproduce_command(args, peer, preload, pysph), threads=args.threads,
         solver=args.solver, sim_times={repr(r): t for r, t in sim_times.items()},
         machine=dict(platform=platform.platform(), python=platform.python_version(),
                      cpus=os.cpu_count(), load_before=load_before, load_after=_load()),
         compile=compile_times, rows=rows, linear_cost=[c for c in checks if c],
     )
+    if pysph is not None:
+        result.update(pysph_only=args.pysph_only, pysph_sim_time=args.pysph_sim_time,
+                      pysph_rows=pysph_rows)
+    return result
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -608,6 +820,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.compile_probe:
         print(PROBE_MARK + json.dumps(compile_probe(args.solver)), flush=True)
+        return 0
+    if args.one_pysph:
+        t = args.sim_time if args.sim_time is not None else PYSPH_SIM_TIME
+        row = run_scene(pysph_scene(args.solver), t, args.wall_limit)
+        print(ONE_MARK + json.dumps(row), flush=True)
         return 0
     if args.one is not None:
         t = args.sim_time if args.sim_time is not None else default_sim_time(args.one)
@@ -620,6 +837,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--radii must be positive")
     if args.sim_time is not None and not args.sim_time > 0:
         ap.error("--sim-time must be positive")
+    if not args.pysph_sim_time > 0:
+        ap.error("--pysph-sim-time must be positive")
     try:
         result = run_benchmark(args, log=sys.stderr)
     except BenchError as e:

@@ -117,8 +117,113 @@ def test_peer_result_is_parsed(tmp_path):
     assert bench.outcome(row).startswith("FAILED")
 
 
+def test_pysph_scene_matches_the_pysph_example():
+    """PySPH's dam_break_2d at dx 0.03: 34 x 67 = 2278 fluid particles, an open 4 m tank."""
+    from sph_gym.simulation import lattice
+
+    s = bench.pysph_scene()
+    assert s.spacing == bench.PYSPH_DX == 0.03
+    assert (s.tank.lo, s.tank.hi, s.tank.closed_top) == ((0.0, 0.0), (4.0, 4.0), False)
+    assert s.gravity == (0.0, -9.81)
+    assert s.solver == bench.reference_scene(0.015).solver
+    (block,) = s.blocks
+    assert block.lo == (0.0, 0.0) and block.hi == pytest.approx((1.02, 2.01))
+    assert len(lattice(block.lo, block.hi, s.spacing)) == 2278
+    with pytest.raises(bench.BenchError):
+        bench.pysph_scene(dx=0.0)
+
+
+def test_pysph_table_has_the_ratio_per_simulated_second():
+    rows = [_row(solver="dfsph", spacing=0.03, n_fluid=2278, n_boundary=406,
+                 numba_threads=1, build_s=0.5, warmup_s=0.1, wall_per_sim=1.5),
+            _row(code="PySPH", scheme="wcsph", dx=0.03, n_fluid=2278, n_boundary=1660,
+                 omp_threads=1, openmp=False, setup_s=13.0, first_step_s=0.01, compiled=True,
+                 wall_per_sim=15.0, escaped_max=0)]
+    cells = bench.pysph_table_rows(rows)
+    col = bench.PYSPH_COLUMNS.index
+    assert cells[0][col("PySPH/ours")] == "—"
+    assert cells[1][col("PySPH/ours")] == "10.00"
+    assert cells[1][col("scheme")] == "WCSPH"
+    assert cells[0][col("scheme")].startswith("DFSPH")
+    assert cells[1][col("threads")] == "1 (serial)"
+    assert cells[1][col("setup + 1st step (s)")] == "13.01 (compiled)"
+    text = bench.format_pysph(rows, 1.0)
+    table = [line for line in text.splitlines() if line.startswith("|")]
+    assert len(table) == 4
+    assert all(line.count("|") == len(bench.PYSPH_COLUMNS) + 1 for line in table)
+    assert "WCSPH" in text and "DFSPH" in text and "per simulated second" in text
+
+
+def _fake_pysph_python(tmp_path, result: dict):
+    """An executable that stands in for the PySPH virtualenv's python: whatever driver it
+    is given, it checks the arguments and prints ``result`` as the driver would."""
+    fake = tmp_path / "fake_pysph_python"
+    fake.write_text(textwrap.dedent(f"""\
+        #!{sys.executable}
+        import json, os, sys
+        assert sys.argv[1].endswith("pysph_bench.py") and "--sim-time" in sys.argv
+        r = {result!r}
+        r["omp_num_threads_env"] = os.environ["OMP_NUM_THREADS"]
+        r["openmp"] = "--no-openmp" not in sys.argv
+        print("Using h = 0.039000")
+        print("PYSPH_RESULT " + json.dumps(r))
+    """))
+    fake.chmod(0o755)
+    return str(fake)
+
+
+PYSPH_RESULT = dict(code="PySPH", scheme="wcsph", dx=0.03, n_fluid=2278, n_boundary=1660,
+                    omp_threads=1, setup_s=0.06, compiled=False, first_step_s=0.005, steps=60,
+                    sim_time=0.01, wall_s=0.14, mean_dt=1.7e-4, ms_per_step=2.3,
+                    ns_per_particle_step=1000.0, wall_per_sim_s=14.0, max_speed=1.3,
+                    escaped_max=0, max_compression=1e-3, stable=True)
+
+
+def test_pysph_result_is_parsed(tmp_path, monkeypatch):
+    monkeypatch.delenv(bench.PYSPH_ENV, raising=False)
+    assert bench.resolve_pysph(None) is None
+    with pytest.raises(bench.BenchError, match="--pysph-python"):
+        bench.resolve_pysph("/nonexistent/python")
+    fake = _fake_pysph_python(tmp_path, PYSPH_RESULT)
+    monkeypatch.setenv(bench.PYSPH_ENV, fake)
+    assert bench.resolve_pysph(None) == fake
+    row = bench.run_pysph(fake, 0.01, threads=1, timeout=60)
+    assert row["openmp"] is False and row["omp_num_threads_env"] == "1"
+    assert row["requested_sim_time"] == 0.01 and "failed" not in row
+    row = bench.run_pysph(fake, 0.01, threads=2, timeout=60)
+    assert row["openmp"] is True and row["omp_num_threads_env"] == "2"
+
+    broken = tmp_path / "broken_python"
+    broken.write_text(f"#!{sys.executable}\nimport sys; sys.exit(3)\n")
+    broken.chmod(0o755)
+    row = bench.run_pysph(str(broken), 0.01, threads=1, timeout=60)
+    assert not row["stable"] and row["failed"].startswith("exit status 3")
+    assert bench.outcome(row).startswith("FAILED")
+
+
+def test_pysph_comparison_end_to_end(tmp_path, monkeypatch, capsys):
+    """sph-gym really runs on PySPH's geometry (tiny simulated time); PySPH is faked."""
+    monkeypatch.delenv(bench.PEER_ENV, raising=False)
+    fake = _fake_pysph_python(tmp_path, PYSPH_RESULT)
+    out = tmp_path / "bench.json"
+    rc = bench.main(["--pysph-only", "--pysph-python", fake, "--pysph-sim-time", "0.01",
+                     "--threads", "1", "--skip-compile-time", "--json", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "| sph-gym | DFSPH (0.1 % ρ err) | 0.03 | 2278 |" in text
+    assert "| PySPH | WCSPH | 0.03 | 2278 | 1660 | 1 (serial) |" in text
+    assert "--pysph-sim-time 0.01 --pysph-only" in text
+    data = json.loads(out.read_text())
+    assert data["rows"] == []
+    ours, peer = data["pysph_rows"]
+    assert ours["stable"], ours
+    assert ours["n_fluid"] == 2278 and ours["sim_time"] >= 0.01 - 1e-9
+    assert ours["numba_threads"] == 1 and peer["wall_per_sim_s"] == 14.0
+
+
 def test_tiny_benchmark_end_to_end(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv(bench.PEER_ENV, raising=False)
+    monkeypatch.delenv(bench.PYSPH_ENV, raising=False)
     out = tmp_path / "bench.json"
     rc = bench.main(["--radii", "0.1", "--sim-time", "0.02", "--threads", "1",
                      "--skip-compile-time", "--json", str(out)])
