@@ -152,6 +152,9 @@ def test_pysph_table_has_the_ratio_per_simulated_second():
     assert len(table) == 4
     assert all(line.count("|") == len(bench.PYSPH_COLUMNS) + 1 for line in table)
     assert "WCSPH" in text and "DFSPH" in text and "per simulated second" in text
+    rows[1].update(stable=False, diverged_because="speed 251 m/s", stopped_diverged_at=0.932)
+    assert bench.pysph_table_rows(rows)[1][-1] == \
+        "DIVERGED (speed 251 m/s); stopped there, at 0.932 s"
 
 
 def _fake_pysph_python(tmp_path, result: dict):
