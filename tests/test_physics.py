@@ -278,6 +278,18 @@ def test_hydrostatic_dfsph_nothing_escapes(hydro_dfsph):
     assert hydro_dfsph.escaped == 0
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 2): a column twice as deep as the quick check's breathes with the density "
+    "solve's warm start; here the max speed at the end is 5.6 % of sqrt(2 g H) (limit 1 %), "
+    "the mean 0.043 m/s, the worst pressure row 11.6 % off (without the warm start: 5.6 %, "
+    "0.055 m/s, 14.6 %); see docs/validation.md, findings for the next round"))
+def test_hydrostatic_dfsph_deep_column_at_rest():
+    res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=5.0,
+                      dt_max=1e-3, gravity_ramp=1.0)
+    _no_error(res)
+    assert res.max_speed < REST_FRACTION * math.sqrt(2 * G * res.depth), res.max_speed
+
+
 def test_hydrostatic_wcsph_density_error(hydro_wcsph):
     _no_error(hydro_wcsph)
     assert hydro_wcsph.density_error < 1e-2, hydro_wcsph.density_error
