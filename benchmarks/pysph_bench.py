@@ -45,32 +45,26 @@ code runs on ``OMP_NUM_THREADS`` threads; the number OpenMP reports is in the re
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import json
 import os
-import resource
 import shutil
-import statistics
 import sys
 import tempfile
 import time
 
-DIVERGED_SPEED = 100.0  # m/s: a dam break of a few metres never comes near this
+from peer_common import (
+    diverged,
+    divergence_reasons,
+    new_state_record,
+    package_version,
+    peak_rss_mib,
+    record_state,
+    state_figures,
+    step_figures,
+)
+
 CHECK_STEPS = 20  # read the state at least this often, in steps
 EXAMPLE = "pysph.examples.dam_break_2d"
-
-
-def package_version(name: str) -> str | None:
-    try:
-        return importlib.metadata.version(name)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def peak_rss_mib() -> float:
-    """Peak resident set size of this process (ru_maxrss: KiB on Linux, bytes on macOS)."""
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
 
 
 def count_files(folder: str) -> int:
@@ -124,8 +118,7 @@ def main(argv=None) -> int:
     from pysph.examples import dam_break_2d as example
 
     openmp = not args.no_openmp
-    info: dict = {"checks": 0, "vmax": 0.0, "escaped_max": 0, "compression_max": 0.0,
-                  "nonfinite": False}
+    info = new_state_record()
     stamps: list[float] = []  # wall clock at each step's end, minus time spent checking
     ends: list[float] = []  # simulated time at each step's end
     dts: list[float] = []
@@ -144,15 +137,8 @@ def main(argv=None) -> int:
         escaped = int(np.count_nonzero((x < left) | (x > right) | (y < floor)))
         compression = float(np.mean(np.maximum(rho / example.ro - 1.0, 0.0)))
         vmax = float(np.sqrt(np.nanmax(speed2))) if speed2.size else 0.0
-        info["checks"] += 1
-        info["vmax"] = max(info["vmax"], vmax)
-        info["vmax_end"] = vmax
-        info["escaped_max"] = max(info["escaped_max"], escaped)
-        info["escaped_end"] = escaped
-        info["compression_max"] = max(info["compression_max"], compression)
-        info["compression_end"] = compression
-        info["nonfinite"] = info["nonfinite"] or not finite
-        return vmax > DIVERGED_SPEED or escaped > 0 or not finite
+        record_state(info, vmax, escaped, compression, finite)
+        return diverged(vmax, escaped, finite)
 
     class TimedDamBreak(example.DamBreak2D):
         """The example itself, plus a post-step callback that times and checks it."""
@@ -198,17 +184,10 @@ def main(argv=None) -> int:
     if steps < 1:
         print("PYSPH_RESULT " + json.dumps({"error": "the simulation made fewer than 2 steps"}))
         return 1
-    step_s = [b - a for a, b in zip(stamps[:-1], stamps[1:], strict=True)]
-    wall = stamps[-1] - stamps[0]
-    covered = ends[-1] - ends[0]
     n_fluid = int(fluid.get_number_of_particles())
-    why = []
-    if info["vmax"] > DIVERGED_SPEED:
-        why.append(f"speed {info['vmax']:.0f} m/s")
-    if info["escaped_max"] > 0:
-        why.append(f"{info['escaped_max']} particles escaped")
-    if info["nonfinite"]:
-        why.append("NaN state")
+    figures = step_figures(stamps, ends, n_fluid)
+    covered = figures["sim_time"]
+    why = divergence_reasons(info)
     result = {
         "code": "PySPH",
         "version": package_version("pysph"),
@@ -226,31 +205,19 @@ def main(argv=None) -> int:
         "setup_s": setup_s,
         "compiled": compiled,
         "first_step_s": info.get("first_step_s"),
-        "steps": steps,
-        "sim_time": covered,
-        "wall_s": wall,
+        **{k: v for k, v in figures.items() if k != "step_wall_ms"},
         "total_s": total_s,
-        "mean_dt": covered / steps,
         "min_dt": min(dts[1:]),
         "max_dt": max(dts[1:]),
-        "ms_per_step": 1e3 * wall / steps,
-        "median_ms_per_step": 1e3 * statistics.median(step_s),
-        "ns_per_particle_step": 1e9 * wall / (steps * n_fluid) if n_fluid else None,
-        "wall_per_sim_s": wall / covered if covered > 0 else None,
-        "max_speed": info["vmax"],
-        "speed_end": info.get("vmax_end"),
-        "escaped_max": info["escaped_max"],
-        "escaped_end": info.get("escaped_end"),
-        "max_compression": info["compression_max"],
+        **state_figures(info),
         "compression_end": info.get("compression_end"),
-        "state_checks": info["checks"],
         "stable": not why,
         "diverged_because": ", ".join(why) or None,
         "stopped_diverged_at": info.get("stopped_diverged_at"),
         "stopped_by_wall_limit": covered < args.sim_time - 1e-12
         and "stopped_diverged_at" not in info,
         "peak_rss_mib": peak_rss_mib(),
-        "per_step": {"dt": dts[1:], "wall_ms": [1e3 * s for s in step_s]},
+        "per_step": {"dt": dts[1:], "wall_ms": figures["step_wall_ms"]},
     }
     if args.keep:
         result["work_dir"] = out_dir

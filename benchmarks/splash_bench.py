@@ -34,19 +34,26 @@ On Debian 12 the 2.19.0 wheel crashes on import unless the system ``libGLdispatc
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import json
 import math
 import os
-import resource
 import shutil
 import statistics
 import sys
 import tempfile
 import time
 
+from peer_common import (
+    divergence_reasons,
+    new_state_record,
+    package_version,
+    peak_rss_mib,
+    record_state,
+    state_figures,
+    step_figures,
+)
+
 DEFAULT_SCENE = "DamBreakModel_2D.json"
-DIVERGED_SPEED = 100.0  # m/s: a dam break of a few metres never comes near this
 
 
 def scenes_dir() -> str:
@@ -93,19 +100,6 @@ def absolutise_paths(scene: dict, base_dir: str) -> None:
                 path = entry.get(k)
                 if isinstance(path, str) and path and not os.path.isabs(path):
                     entry[k] = os.path.normpath(os.path.join(base_dir, path))
-
-
-def package_version(name: str) -> str | None:
-    try:
-        return importlib.metadata.version(name)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def peak_rss_mib() -> float:
-    """Peak resident set size of this process (ru_maxrss: KiB on Linux, bytes on macOS)."""
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
 
 
 def main(argv=None) -> int:
@@ -165,8 +159,7 @@ def main(argv=None) -> int:
     dts: list[float] = []
     p_iters: list[int] = []
     v_iters: list[int] = []
-    info: dict = {"checks": 0, "vmax": 0.0, "escaped_max": 0, "compression_max": 0.0,
-                  "nonfinite": False}
+    info = new_state_record()
     paused = [0.0]
     next_check = [0.0]
 
@@ -186,14 +179,7 @@ def main(argv=None) -> int:
             if px < xlo - margin or px > xhi + margin or py < ylo - margin or py > yhi + margin:
                 escaped += 1
             compression += max(fm.getDensity(j) / rho0 - 1.0, 0.0)
-        info["checks"] += 1
-        info["vmax"] = max(info["vmax"], math.sqrt(vmax2))
-        info["vmax_end"] = math.sqrt(vmax2)
-        info["escaped_max"] = max(info["escaped_max"], escaped)
-        info["escaped_end"] = escaped
-        info["compression_max"] = max(info["compression_max"], compression / max(n, 1))
-        info["compression_end"] = compression / max(n, 1)
-        info["nonfinite"] = info["nonfinite"] or not finite
+        record_state(info, math.sqrt(vmax2), escaped, compression / max(n, 1), finite)
 
     def on_step() -> None:
         now = time.perf_counter()
@@ -235,18 +221,10 @@ def main(argv=None) -> int:
     if steps < 1:
         print("SPLASH_RESULT " + json.dumps({"error": "the simulation made fewer than 2 steps"}))
         return 1
-    step_s = [b - a for a, b in zip(stamps[:-1], stamps[1:], strict=True)]
-    wall = stamps[-1] - stamps[0]
-    covered = sim_times[-1] - sim_times[0]
     n_fluid = info["n_fluid"]
-    diverged = (info["vmax"] > DIVERGED_SPEED or info["escaped_max"] > 0 or info["nonfinite"])
-    why = []
-    if info["vmax"] > DIVERGED_SPEED:
-        why.append(f"speed {info['vmax']:.0f} m/s")
-    if info["escaped_max"] > 0:
-        why.append(f"{info['escaped_max']} particles escaped")
-    if info["nonfinite"]:
-        why.append("NaN state")
+    figures = step_figures(stamps, sim_times, n_fluid)
+    covered = figures["sim_time"]
+    why = divergence_reasons(info)
     result = {
         "code": "SPlisHSPlasH",
         "version": package_version("pysplishsplash"),
@@ -260,31 +238,19 @@ def main(argv=None) -> int:
         "n_fluid": n_fluid,
         "n_boundary": info["n_boundary"],
         "init_s": info["init_s"],
-        "steps": steps,
-        "sim_time": covered,
-        "wall_s": wall,
+        **{k: v for k, v in figures.items() if k != "step_wall_ms"},
         "total_s": total_s,
-        "mean_dt": covered / steps,
-        "ms_per_step": 1e3 * wall / steps,
-        "median_ms_per_step": 1e3 * statistics.median(step_s),
-        "ns_per_particle_step": 1e9 * wall / (steps * n_fluid) if n_fluid else None,
-        "wall_per_sim_s": wall / covered if covered > 0 else None,
         "mean_pressure_iterations": statistics.mean(p_iters[1:]) if len(p_iters) > 1 else None,
         "mean_divergence_iterations": statistics.mean(v_iters[1:]) if len(v_iters) > 1
         else None,
-        "max_speed": info["vmax"],
-        "speed_end": info.get("vmax_end"),
-        "escaped_max": info["escaped_max"],
-        "escaped_end": info.get("escaped_end"),
-        "max_compression": info["compression_max"],
-        "state_checks": info["checks"],
-        "stable": not diverged,
+        **state_figures(info),
+        "stable": not why,
         "diverged_because": ", ".join(why) or None,
         "stopped_by_wall_limit": covered < args.sim_time,
         "peak_rss_mib": peak_rss_mib(),
         "per_step": {"dt": dts[1:], "pressure_iterations": p_iters[1:],
                      "divergence_iterations": v_iters[1:],
-                     "wall_ms": [1e3 * s for s in step_s]},
+                     "wall_ms": figures["step_wall_ms"]},
     }
     if args.keep:
         result["work_dir"] = work

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from .jit import kernel
-from .neighbors import _cell_of, counting_sort
+from .neighbors import block_of, counting_sort, sorted_points
 from .rigid import CORNER_SIN, DYNAMIC, _direction
 
 
@@ -202,11 +202,9 @@ def _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell, nx,
                    xb, nxt, prv, target, lim):
     """:func:`_feature_push` over the boundary particles within sqrt(r2max) of p: the
     smallest push and the particle whose feature gives it (-1 if none)."""
-    cx, cy = _cell_of(px, py, lox, loy, inv_cell, nx, ny)
+    gy0, gy1, c0, c1 = block_of(px, py, lox, loy, inv_cell, nx, ny)
     best, bx, by, bk = 0.0, 0.0, 0.0, -1
-    c0 = max(cx - 1, 0)
-    c1 = min(cx + 2, nx)
-    for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+    for gy in range(gy0, gy1):
         row = gy * nx
         for s in range(cell_start[row + c0], cell_start[row + c1]):
             dx = px - sorted_xb[s, 0]
@@ -248,10 +246,7 @@ def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
         return 0, False
     lox, loy, inv_cell, nx, ny = grid
     cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny)
-    sorted_xb = np.empty((order.shape[0], 2))
-    for s in range(order.shape[0]):
-        sorted_xb[s, 0] = xb[order[s], 0]
-        sorted_xb[s, 1] = xb[order[s], 1]
+    sorted_xb = sorted_points(xb, order)
     r2max = radius * radius
     flag = np.empty(n, dtype=np.int8)
     _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max, xb, nxt,

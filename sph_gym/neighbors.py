@@ -10,7 +10,8 @@ counting pass and a filling pass that build a compressed (CSR) neighbour list ho
 for each pair, the index of the neighbour, the kernel value ``W_ij`` and its gradient
 ``grad W_ij`` (with respect to the query point). Every physics pass then loops over
 these lists: the pressure solvers' many iterations reuse the kernel values instead of
-recomputing them.
+recomputing them. The block itself is :func:`block_of`, which the search for fluid too
+close to a solid (sph_gym.coupling.keep_fluid_out) walks too.
 """
 
 from __future__ import annotations
@@ -62,6 +63,25 @@ def _cell_of(x, y, lox, loy, inv_cell, nx, ny):
     return cx, cy
 
 
+@njit(cache=True, inline="always")
+def block_of(x, y, lox, loy, inv_cell, nx, ny):
+    """The 3 x 3 block of cells around the point (x, y), as the grid rows ``gy0 <= gy <
+    gy1`` and, in each, the cells ``c0 <= cx < c1``: the points of a row's cells are the
+    sorted positions ``cell_start[gy * nx + c0] : cell_start[gy * nx + c1]``."""
+    cx, cy = _cell_of(x, y, lox, loy, inv_cell, nx, ny)
+    return max(cy - 1, 0), min(cy + 2, ny), max(cx - 1, 0), min(cx + 2, nx)
+
+
+@njit(cache=True)
+def sorted_points(xs, order):
+    """The points ``xs`` in cell order: ``out[s] = xs[order[s]]`` (see counting_sort)."""
+    out = np.empty((order.shape[0], 2))
+    for s in range(order.shape[0]):
+        out[s, 0] = xs[order[s], 0]
+        out[s, 1] = xs[order[s], 1]
+    return out
+
+
 @njit(cache=True)
 def counting_sort(xs, lox, loy, inv_cell, nx, ny):
     """Bin points into cells. Returns ``(cell_start, order)``: the points of cell ``c``
@@ -111,14 +131,12 @@ def _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, s
     neighbours."""
     xi = xq[i, 0]
     yi = xq[i, 1]
-    cx, cy = _cell_of(xi, yi, lox, loy, inv_cell, nx, ny)
+    gy0, gy1, c0, c1 = block_of(xi, yi, lox, loy, inv_cell, nx, ny)
     h2 = h * h
     inv_h = 1.0 / h
     cap = slots.shape[0]
     k = 0
-    c0 = max(cx - 1, 0)
-    c1 = min(cx + 2, nx)
-    for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+    for gy in range(gy0, gy1):
         row = gy * nx
         for s in range(cell_start[row + c0], cell_start[row + c1]):
             dx = xi - sorted_xs[s, 0]
@@ -151,10 +169,7 @@ def _build(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h):
     sigma = cubic_sigma(h, 2)
     inv_h = 1.0 / h
     nq = xq.shape[0]
-    sorted_xs = np.empty((order.shape[0], 2))
-    for s in range(order.shape[0]):
-        sorted_xs[s, 0] = xs[order[s], 0]
-        sorted_xs[s, 1] = xs[order[s], 1]
+    sorted_xs = sorted_points(xs, order)
     count = np.empty(nq + 1, dtype=np.int64)
     count[0] = 0
     slots = np.empty((nq, SLOTS), dtype=np.int32)
