@@ -167,11 +167,12 @@ def main(argv=None) -> None:
             ff.start, ff.w, ff.gw, fb.start, fb.idx, fb.w, fb.gw, sim.V, sim.Vb, sim.mirror,
             sim.rho_hat, sim.alpha, sim.n_neighbors), args.repeats),
         "density rate (per solver iteration)": _best(lambda: density_rate(
-            ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, sim.V, sim.Vb, sim.v, sim.vb, out),
+            ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, sim.V, sim.Vb, sim.v, sim.vb,
+            sim.grad_correction, sim.corrected, out),
             args.repeats),
         "pressure push (per solver iteration)": _best(lambda: apply_pressure(
             ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, sim.V, sim.Vb, sim.mirror, kappa,
-            0.0, v), args.repeats),
+            0.0, v, sim.grad_correction, sim.corrected), args.repeats),
         "viscosity + gravity": _best(lambda: non_pressure_acceleration(
             ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, sim.x, sim.v, sim.xb, sim.vb,
             sim.V, sim.Vb, sim.rho_hat, gx, gy, sim.scene.fluid.viscosity, 0.0, sim.h, acc),

@@ -59,17 +59,36 @@ def density_and_factor(ff_start, ff_w, ff_gw, fb_start, fb_idx, fb_w, fb_gw, V, 
 
 
 @kernel()
-def density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, out):
+def density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, L, corrected,
+                 out):
     """D rho_hat_i / Dt = sum_j V (v_i - v_j) . gradW_ij + sum_k Vb_k (v_i - v_k) . gradW_ik
-    (Bender & Koschier 2017, eq. 9, with the boundary's own velocity)."""
+    (Bender & Koschier 2017, eq. 9, with the boundary's own velocity). ``corrected``: the
+    fluid sum with the corrected gradient L_i gradW_ij (:func:`gradient_correction`; L_i is
+    the identity wherever there are boundary neighbours), the divergence whose negative
+    adjoint is the corrected pressure push of :func:`apply_pressure`."""
     n = out.shape[0]
     for i in prange(n):
         vx = v[i, 0]
         vy = v[i, 1]
         s_ = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            s_ += V * ((vx - v[j, 0]) * ff_gw[s, 0] + (vy - v[j, 1]) * ff_gw[s, 1])
+        if corrected:
+            txx = 0.0
+            txy = 0.0
+            tyx = 0.0
+            tyy = 0.0
+            for s in range(ff_start[i], ff_start[i + 1]):
+                j = ff_idx[s]
+                dvx = V * (vx - v[j, 0])
+                dvy = V * (vy - v[j, 1])
+                txx += dvx * ff_gw[s, 0]
+                txy += dvx * ff_gw[s, 1]
+                tyx += dvy * ff_gw[s, 0]
+                tyy += dvy * ff_gw[s, 1]
+            s_ = L[i, 0] * txx + L[i, 1] * (txy + tyx) + L[i, 2] * tyy
+        else:
+            for s in range(ff_start[i], ff_start[i + 1]):
+                j = ff_idx[s]
+                s_ += V * ((vx - v[j, 0]) * ff_gw[s, 0] + (vy - v[j, 1]) * ff_gw[s, 1])
         for s in range(fb_start[i], fb_start[i + 1]):
             k = fb_idx[s]
             s_ += Vb[k] * ((vx - vb[k, 0]) * fb_gw[s, 0] + (vy - vb[k, 1]) * fb_gw[s, 1])
@@ -77,23 +96,89 @@ def density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb,
 
 
 @kernel()
-def apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa, dt, v):
-    """v_i -= dt a_i with the pressure acceleration of the module docstring."""
+def apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa, dt, v,
+                   L, corrected):
+    """v_i -= dt a_i with the pressure acceleration of the module docstring; ``corrected``:
+    with the corrected gradients of :func:`gradient_correction` in the fluid sum,
+    a_i = - sum_j V (kappa_i L_i + kappa_j L_j) gradW_ij - ... (still antisymmetric in the
+    pair, so momentum is conserved)."""
     n = v.shape[0]
     for i in prange(n):
         ki = kappa[i]
         ax = 0.0
         ay = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            c = V * (ki + kappa[ff_idx[s]])
-            ax += c * ff_gw[s, 0]
-            ay += c * ff_gw[s, 1]
+        if corrected:
+            lxx = ki * L[i, 0]
+            lxy = ki * L[i, 1]
+            lyy = ki * L[i, 2]
+            for s in range(ff_start[i], ff_start[i + 1]):
+                j = ff_idx[s]
+                kj = kappa[j]
+                gx = ff_gw[s, 0]
+                gy = ff_gw[s, 1]
+                cxy = V * (lxy + kj * L[j, 1])
+                ax += V * (lxx + kj * L[j, 0]) * gx + cxy * gy
+                ay += cxy * gx + V * (lyy + kj * L[j, 2]) * gy
+        else:
+            for s in range(ff_start[i], ff_start[i + 1]):
+                c = V * (ki + kappa[ff_idx[s]])
+                ax += c * ff_gw[s, 0]
+                ay += c * ff_gw[s, 1]
         for s in range(fb_start[i], fb_start[i + 1]):
             c = mirror * Vb[fb_idx[s]] * ki
             ax += c * fb_gw[s, 0]
             ay += c * fb_gw[s, 1]
         v[i, 0] -= dt * ax
         v[i, 1] -= dt * ay
+
+
+# gradient_correction: particles with rho_hat at or below the first value (the free
+# surface, where the moment matrix lacks the neighbours above) keep the plain gradient,
+# those at or above the second get the full correction, linearly in between; a moment
+# matrix whose determinant is below CORRECTION_MIN_DET is not inverted
+CORRECTION_DENSITY = (0.9, 0.98)
+CORRECTION_MIN_DET = 0.25
+
+
+@kernel()
+def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
+    """The kernel gradient correction of each fluid particle (Bonet & Lok 1999), stored as
+    (L_xx, L_xy, L_yy): L_i is the inverse of the moment matrix
+    M_i = - sum_j V x_ij (x) gradW_ij, so that sum_j V x_ji (x) L_i gradW_ij = I exactly,
+    whatever the particles' arrangement. With the plain gradient that sum deviates from I
+    wherever the arrangement is not isotropic, and under pressure the symmetric pressure
+    push then resists shear like an elastic solid (docs/validation.md, "Standing waves").
+    L_i is the identity for particles with boundary neighbours (the wall models are
+    calibrated with the plain gradient) and is blended to it at the free surface
+    (CORRECTION_DENSITY)."""
+    lo, hi = CORRECTION_DENSITY
+    for i in prange(L.shape[0]):
+        L[i, 0] = 1.0
+        L[i, 1] = 0.0
+        L[i, 2] = 1.0
+        if fb_start[i + 1] > fb_start[i]:
+            continue
+        f = (rho_hat[i] - lo) / (hi - lo)
+        if f <= 0.0:
+            continue
+        if f > 1.0:
+            f = 1.0
+        mxx = 0.0
+        mxy = 0.0
+        myy = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            rx = V * (x[i, 0] - x[j, 0])
+            ry = V * (x[i, 1] - x[j, 1])
+            mxx -= rx * ff_gw[s, 0]
+            mxy -= rx * ff_gw[s, 1]
+            myy -= ry * ff_gw[s, 1]
+        det = mxx * myy - mxy * mxy
+        if det < CORRECTION_MIN_DET:
+            continue
+        L[i, 0] = 1.0 + f * (myy / det - 1.0)
+        L[i, 1] = -f * mxy / det
+        L[i, 2] = 1.0 + f * (mxx / det - 1.0)
 
 
 @kernel()

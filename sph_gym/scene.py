@@ -37,6 +37,7 @@ SOLVERS = ("dfsph", "wcsph")
 # -m_i Psi_k p_i / rho_i^2 grad W_ik; the boundary particles' spacing along a surface, in
 # fluid spacings (at most); and the support of the kernel between fluid and boundary
 # particles, in fluid spacings (None: sph_gym.boundary.balanced_wall_support).
+PRESSURE_GRADIENTS = ("symmetric", "corrected")  # Solver.pressure_gradient
 BOUNDARY_MODELS = {
     "akinci": {"mirror": 1.0, "sampling": 0.5, "support": None},
     "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0},
@@ -134,6 +135,12 @@ class Solver:
     # DFSPH constant-density solve: warm-start from the last step's increments (1) or the
     # mean of the last two steps' (2)
     warm_start_steps: int = 1
+    # the gradient in the pressure push between fluid particles (and, in DFSPH, in the
+    # density rate its solves remove): "symmetric" (the plain kernel gradient) or
+    # "corrected" (each particle's kernel gradient correction, Bonet & Lok 1999, away from
+    # walls and the free surface: removes the shear stiffness that the symmetric push gives
+    # a particle arrangement under pressure; sph_gym.fluid.gradient_correction)
+    pressure_gradient: str = "symmetric"
 
     def __post_init__(self) -> None:
         # solver_defaults(): other values for the fields left at their defaults
@@ -153,6 +160,9 @@ class Solver:
             raise SceneError(f"{key}.max_iterations ({self.max_iterations}) must be >= "
                              f"{key}.min_iterations ({self.min_iterations})")
         _number(self.warm_start_steps, f"{key}.warm_start_steps", lo=1, hi=2, integer=True)
+        if self.pressure_gradient not in PRESSURE_GRADIENTS:
+            raise SceneError(f"{key}.pressure_gradient must be one of {list(PRESSURE_GRADIENTS)}, "
+                             f"got {self.pressure_gradient!r}")
         for name in ("divergence_solver", "warm_start", "residual_filter"):
             if not isinstance(getattr(self, name), bool):
                 raise SceneError(f"{key}.{name} must be true or false, got "

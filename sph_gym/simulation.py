@@ -21,7 +21,14 @@ import numpy as np
 
 from .boundary import boundary_volumes, contour_links, tank_links, tank_particles
 from .coupling import KEEP_OUT_MARGIN, coupled_pairs, friction_reaction, pressure_reaction
-from .fluid import density_and_factor, drift, first_bad_particle, kick, non_pressure_acceleration
+from .fluid import (
+    density_and_factor,
+    drift,
+    first_bad_particle,
+    gradient_correction,
+    kick,
+    non_pressure_acceleration,
+)
 from .neighbors import Grid, NeighborList, bin_points, find_neighbors
 from .rigid import (
     DYNAMIC,
@@ -119,6 +126,8 @@ class StepContext:
     speed_of_sound: float
     mirror: float
     coupling: Coupling
+    grad_correction: np.ndarray  # (n, 3): L_xx, L_xy, L_yy (sph_gym.fluid.gradient_correction)
+    corrected: bool  # Solver.pressure_gradient == "corrected"
 
 
 @dataclass
@@ -253,6 +262,9 @@ class Simulation:
         self.rho_hat = np.ones(n)
         self.alpha = np.zeros(n)
         self.n_neighbors = np.zeros(n, dtype=np.int64)
+        self.corrected = s.solver.pressure_gradient == "corrected"
+        # the kernel gradient correction of each fluid particle, when it is used
+        self.grad_correction = np.zeros((n if self.corrected else 0, 3))
         self.pressure = np.zeros(n)
         self.kappa_impulse = np.zeros(n)
         self.acc = np.zeros((n, 2))
@@ -551,12 +563,16 @@ class Simulation:
                            rho_hat=self.rho_hat, alpha=self.alpha, n_neighbors=self.n_neighbors,
                            kappa_impulse=self.kappa_impulse, pressure=self.pressure,
                            rho0=self.rho0, speed_of_sound=self.scene.speed_of_sound,
-                           mirror=self.mirror, coupling=coupling)
+                           mirror=self.mirror, coupling=coupling,
+                           grad_correction=self.grad_correction, corrected=self.corrected)
 
     def _densities(self) -> None:
         ff, fb = self.ff, self.fb
         density_and_factor(ff.start, ff.w, ff.gw, fb.start, fb.idx, fb.w, fb.gw, self.V, self.Vb,
                            self.mirror, self.rho_hat, self.alpha, self.n_neighbors)
+        if self.corrected:
+            gradient_correction(ff.start, ff.idx, ff.gw, fb.start, self.x, self.V, self.rho_hat,
+                                self.grad_correction)
 
     def _friction_nu(self) -> float:
         """Akinci's nu_i rho_i: sigma h c_s / 2 (eq. 12)."""
@@ -636,7 +652,7 @@ class Simulation:
         (changed in place by the step) and the scene's constants."""
         s, sv = self.scene, self.scene.solver
         fluid = (self.x, self.v, self.acc, self.rho_hat, self.alpha, self.n_neighbors,
-                 self.pressure, self.kappa_impulse)
+                 self.pressure, self.kappa_impulse, self.grad_correction)
         bnd = (self.xb, self.vb, self.Vb, self.body_of, self._is_dynamic,
                self._dynamic_particles, self.body_local, int(self.first_body_particle),
                self.boundary_next, self.boundary_prev)
@@ -673,7 +689,7 @@ class Simulation:
                   np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64),
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
-                  bool(sv.warm_start_steps == 2))
+                  bool(sv.warm_start_steps == 2), self.corrected)
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid)
 
     def advance(self, until: float) -> StepInfo | None:

@@ -31,6 +31,7 @@ from .fluid import (
     density_and_factor,
     drift,
     first_bad_particle,
+    gradient_correction,
     kick,
     non_pressure_acceleration,
 )
@@ -185,14 +186,14 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
     pressure iterations, pressure error, divergence iterations, divergence error, index
     of the first bad fluid particle or -1, its cause, the largest squared speed, whether
     the bodies are sound)."""
-    x, v, acc, rho_hat, alpha, n_nb, pressure, kappa_impulse = fluid
+    x, v, acc, rho_hat, alpha, n_nb, pressure, kappa_impulse, Lc = fluid
     xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, _, _ = bnd
     (pos, angle, vel, omega, inv_mass, inv_inertia, kind, friction, force, force_point,
      torque, radius, J_step, L_step) = bodies
     K, K_div, rate, kappa, res, K_old = solver
     (ts_params, V, mass, mirror, rho0, h, nu, friction_nu, divergence_solver, warm,
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
-     contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step) = params
+     contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step, corrected) = params
     method = int(ts_params[0])
     lox, loy, inv_cell, nx, ny = grid
     n_bodies = pos.shape[0]
@@ -206,6 +207,8 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
                                            inv_cell, nx, ny, hb)
     density_and_factor(ff_start, ff_w, ff_gw, fb_start, fb_idx, fb_w, fb_gw, V, Vb, mirror,
                        rho_hat, alpha, n_nb)
+    if corrected:
+        gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, Lc)
     # the strong-coupling pairs and the step's fluid impulse on each body
     if dynamic_particles.shape[0] > 0:
         pair_i, pair_s = coupled_pairs(fb_start, fb_idx, is_dynamic)
@@ -221,7 +224,8 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
             1, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, v,
             vb, rho_hat, alpha, n_nb, dt_prev, eta_div, min_it, max_it, K_div, kappa_impulse,
             rate, kappa, res, pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass,
-            inv_inertia, J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step)
+            inv_inertia, J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step,
+            Lc, corrected)
     non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
                               V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc)
     friction_impulse = np.zeros((xb.shape[0] if n_bodies > 0 else 0, 2))
@@ -239,12 +243,12 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
             0, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, v,
             vb, rho_hat, alpha, n_nb, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa,
             res, pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia,
-            J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step)
+            J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected)
     else:
         B = rho0 * c_s * c_s / gamma
         _tait(rho_hat, B, gamma, rho0, kappa, res)
         apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa,
-                       dt, v)
+                       dt, v, Lc, corrected)
         for i in range(kappa_impulse.shape[0]):
             kappa_impulse[i] += dt * kappa[i]
         p_it, p_err = 1, -1.0  # the caller takes the mean of res (numpy's summation)

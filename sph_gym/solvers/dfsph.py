@@ -91,7 +91,7 @@ def _serial_mean(a):
 def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror,
           v, vb, rho_hat, alpha, n_nb, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa, res,
           pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia, J, L,
-          dynamic_particles, ff_w, filtered, K_old, two_step):
+          dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected):
     """One DFSPH solve (mode 0 constant density, 1 divergence-free), warm-started from
     ``K`` (last step's increments), which it replaces by this step's. Adds the applied
     pressure impulse into ``kappa_impulse``. Dynamic bodies are coupled strongly: the
@@ -100,7 +100,9 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     particles' ``vb`` before the next density prediction. In the constant-density solve,
     ``filtered`` takes each increment from the neighbours' mean error
     (``_filter_residual``, weights ``ff_w``), and ``two_step`` warm-starts from the mean
-    of the last two steps' increments (``K_old`` holds the older ones). Returns
+    of the last two steps' increments (``K_old`` holds the older ones). ``corrected``: the
+    density rate and the push with the gradient correction ``Lc``
+    (sph_gym.fluid.gradient_correction). Returns
     (iterations, final mean error)."""
     scale = dt if mode == 0 else 1.0
     n = K.shape[0]
@@ -112,7 +114,8 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
             K[i] = 0.5 * (K[i] + K_old[i])
             K_old[i] = last
     # warm start where the fluid is predicted to be compressed
-    density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, rate)
+    density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc, corrected,
+                 rate)
     _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res)
     frac = WARM_START[mode] if warm else 0.0
     for i in range(n):
@@ -120,12 +123,13 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
         kappa_impulse[i] += scale * kappa[i]
         K[i] = 0.0
     apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa, scale,
-                   v)
+                   v, Lc, corrected)
     push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb, pos,
                 vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
     it = 0
     while True:
-        density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, rate)
+        density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc, corrected,
+                 rate)
         _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res)
         err = _serial_mean(res)
         if (it >= min_it and err <= eta) or it >= max_it:
@@ -133,7 +137,7 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
         if filt:  # rate is free until the next prediction
             _filter_residual(ff_start, ff_idx, ff_w, res, alpha, dt, weight, rate, kappa)
         apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa,
-                       scale, v)
+                       scale, v, Lc, corrected)
         push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb,
                     pos, vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
         for i in range(n):
@@ -167,7 +171,7 @@ class DFSPH:
                         self._kappa, self._res, c.pair_i, c.pair_s, c.mass, c.body_of, c.xb,
                         c.pos, c.vel, c.omega, c.inv_mass, c.inv_inertia, c.J, c.L,
                         c.dynamic_particles, ff.w, bool(s.residual_filter), self.K_old,
-                        s.warm_start_steps == 2)
+                        s.warm_start_steps == 2, ctx.grad_correction, ctx.corrected)
         return int(it), float(err)
 
     def state(self) -> dict[str, np.ndarray]:

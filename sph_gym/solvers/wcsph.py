@@ -46,7 +46,7 @@ class WCSPH:
         _tait(ctx.rho_hat, B, gamma, ctx.rho0, self._kappa, self._res)
         ff, fb = ctx.ff, ctx.fb
         apply_pressure(ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, ctx.V, ctx.Vb,
-                       ctx.mirror, self._kappa, dt, ctx.v)
+                       ctx.mirror, self._kappa, dt, ctx.v, ctx.grad_correction, ctx.corrected)
         ctx.kappa_impulse += dt * self._kappa
         return 1, float(np.mean(self._res)) if len(self._res) else 0.0
 
