@@ -568,7 +568,8 @@ class StandingWaveResult:
 
 def standing_wave(spacing: float = 0.02, method: str = "dfsph", length: float = 1.0,
                   depth: float = 0.5, amplitude: float = 0.02, settle_time: float = 3.0,
-                  periods: float = 4.5, dt_max: float | None = 1e-3) -> StandingWaveResult:
+                  periods: float = 4.5, dt_max: float | None = 1e-3,
+                  solver: dict | None = None) -> StandingWaveResult:
     """The first sloshing mode of a closed tank ``[0, L] x [0, 1.5 H]`` filled to ``H``,
     against linear wave theory: ``eta = A cos(k x) sin(omega t)``, ``k = pi / L``,
     ``omega^2 = g k tanh(k H)``.
@@ -583,9 +584,13 @@ def standing_wave(spacing: float = 0.02, method: str = "dfsph", length: float = 
     its first swing. The decay rate is fitted to the logarithm of the swings; linear
     theory with viscosity ``nu`` (free-slip walls) gives ``2 nu k^2``. ``dt_max`` defaults
     to 1 ms, as for the DFSPH hydrostatic tank, which does not settle at the default
-    5 ms (docs/validation.md)."""
+    5 ms (docs/validation.md). ``solver`` sets any other :class:`sph_gym.scene.Solver`
+    fields, e.g. ``{"pressure_gradient": "corrected"}``."""
     L, H, A = float(length), float(depth), float(amplitude)
-    solver = Solver(method=method) if dt_max is None else Solver(method=method, dt_max=dt_max)
+    settings = dict(solver or {})
+    if dt_max is not None:
+        settings["dt_max"] = dt_max
+    solver = Solver(method=method, **settings)
     scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(L, 1.5 * H)), solver=solver,
                   blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, H))], gravity_ramp=1.0)
     g = _g(scene)
@@ -639,6 +644,64 @@ def _wave_period(res: StandingWaveResult) -> None:
     res.period_rel_error = res.period / res.period_linear - 1.0
     mid = [0.5 * (cross[i] + cross[i + 1]) for i in kept]
     res.damping = -float(np.polyfit(mid, np.log([swings[i] for i in kept]), 1)[0])
+
+
+@dataclass
+class CellVortexResult:
+    """Figures of :func:`cell_vortex`."""
+
+    spacing: float
+    speed: float  # m/s, the imposed cell's largest speed
+    settle_time: float
+    pressure_gradient: str
+    n_fluid: int = 0
+    error: str | None = None
+    decay_rate: float = math.nan  # 1/s, nu (k^2 + l^2): what viscosity alone gives
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, from the start
+    mode: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the cell's amplitude / U
+    min_ratio: float = math.nan  # least mode / exp(-decay_rate t) over the run
+
+
+def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float = 3.0,
+                duration: float = 1.0, solver: dict | None = None) -> CellVortexResult:
+    """A diagnostic of shear stiffness, not one of the report's checks. The tank of
+    :func:`standing_wave` settles; then every fluid particle gets the velocity of the
+    cell ``psi = sin(k x) sin(l y)`` (``k = pi / L``, ``l = pi / H``, largest speed
+    ``speed``), a steady flow of the Euler equations with the surface at rest, which a
+    fluid's viscosity decays as ``exp(-nu (k^2 + l^2) t)`` and nothing turns back. The
+    cell's amplitude (the velocity field projected on it, over ``speed``) is sampled every
+    0.05 s for ``duration`` s. A fluid whose particle arrangement resists shear under
+    pressure (docs/validation.md, "Standing waves") springs back: the amplitude changes
+    sign. ``solver`` sets :class:`sph_gym.scene.Solver` fields (``dt_max`` is 1 ms)."""
+    L, H = 1.0, 0.5
+    solver = Solver(**{"dt_max": 1e-3, **(solver or {})})
+    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(L, 1.5 * H)), solver=solver,
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, H))], gravity_ramp=1.0)
+    k, l_ = math.pi / L, math.pi / H
+    sim = Simulation(scene)
+    res = CellVortexResult(spacing=spacing, speed=speed, settle_time=settle_time,
+                           pressure_gradient=solver.pressure_gradient, n_fluid=sim.n_fluid,
+                           decay_rate=scene.fluid.viscosity * (k * k + l_ * l_))
+
+    def cell(x: np.ndarray) -> np.ndarray:  # unit largest speed
+        return np.stack([np.sin(k * x[:, 0]) * np.cos(l_ * x[:, 1]),
+                         -(k / l_) * np.cos(k * x[:, 0]) * np.sin(l_ * x[:, 1])], axis=1)
+
+    try:
+        sim.advance(settle_time)
+        sim.v[:] = speed * cell(sim.positions)
+        t0, times, mode = sim.time, [0.0], [1.0]
+        for t in np.arange(0.05, duration + 1e-9, 0.05):
+            sim.advance(t0 + t)
+            c = cell(sim.positions)
+            times.append(sim.time - t0)
+            mode.append(float((sim.v * c).sum() / (c * c).sum()) / speed)
+    except SimulationError as e:
+        res.error = str(e)
+        return res
+    res.time, res.mode = np.array(times), np.array(mode)
+    res.min_ratio = float(np.min(res.mode / np.exp(-res.decay_rate * res.time)))
+    return res
 
 
 def plot_standing_wave(res: StandingWaveResult, path: Path) -> None:

@@ -28,6 +28,7 @@ from sph_gym.neighbors import Grid, bin_points, brute_force_neighbors, find_neig
 from sph_gym.validation import (
     FULL,
     QUICK,
+    cell_vortex,
     dam_break,
     hydrostatic,
     standing_wave,
@@ -476,12 +477,68 @@ def test_standing_wave_is_measured(wave):
     assert wave.damping > 0.0
 
 
+def test_standing_wave_period_with_the_corrected_gradient():
+    """With the kernel gradient correction in the pressure push (no shear stiffness from
+    the particle arrangement) the first mode's period is linear theory's."""
+    res = standing_wave(**QUICK["standing_wave"], solver={"pressure_gradient": "corrected"})
+    _no_error(res)
+    assert res.half_periods >= 6, res.half_periods
+    assert abs(res.period_rel_error) <= 0.02, res.period_rel_error  # WAVE_PERIOD_TOL
+
+
+@pytest.mark.parametrize("gradient", [
+    pytest.param("symmetric", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): under hydrostatic pressure the symmetric pressure push resists "
+        "shear like an elastic solid; the cell turns back within 0.7 s (least ratio -0.46); "
+        "see docs/validation.md, \"Standing waves\""))),
+    "corrected"])
+def test_cell_vortex_does_not_spring_back(gradient):
+    """A steady Euler cell in a settled tank decays by viscosity, never turns back: its
+    amplitude keeps at least half of exp(-nu (k^2 + l^2) t) over 1 s."""
+    res = cell_vortex(solver={"pressure_gradient": gradient})
+    _no_error(res)
+    assert len(res.time) >= 20
+    assert res.min_ratio >= 0.5, (res.min_ratio, res.mode.round(3).tolist())
+
+
+def test_gradient_correction_is_exact_on_any_arrangement():
+    """sum_j V x_ji (x) L_i gradW_ij = I to rounding for every fully corrected particle of
+    a jittered block; particles that see the wall, and those at the free surface, keep
+    the plain gradient (L = I), and the blend between is partial."""
+    dx = 0.05
+    scene = Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.6))],
+                  solver=Solver(pressure_gradient="corrected"))
+    sim = Simulation(scene)
+    sim.x += np.random.default_rng(3).uniform(-0.15 * dx, 0.15 * dx, sim.x.shape)
+    sim._find_neighbors()
+    sim._densities()
+    ff, fb, L = sim.ff, sim.fb, sim.grad_correction
+    full = plain = 0
+    for i in range(sim.n_fluid):
+        sl = slice(ff.start[i], ff.start[i + 1])
+        r = sim.x[i] - sim.x[ff.idx[sl]]
+        M = -sim.V * r.T @ ff.gw[sl]
+        Li = np.array([[L[i, 0], L[i, 1]], [L[i, 1], L[i, 2]]])
+        if fb.start[i + 1] > fb.start[i] or sim.rho_hat[i] <= 0.9:
+            assert np.array_equal(L[i], [1.0, 0.0, 1.0]), (i, L[i])
+            plain += 1
+        elif sim.rho_hat[i] >= 0.98:
+            assert np.allclose(M @ Li, np.eye(2), rtol=0.0, atol=1e-12), (i, M @ Li)
+            assert not np.allclose(M, np.eye(2), atol=1e-3), "the jitter left M = I"
+            full += 1
+    assert full > 50 and plain > 20, (full, plain)
+
+
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): the first sloshing mode's period is 3.9 % shorter than linear theory's "
     "(quick: H/dx = 25; at H/dx = 50, 5.2 %, and 3.9 % with WCSPH), about the same with "
     "WCSPH and with the 'akinci' wall, at "
     "viscosities 0.005 to 0.02 m^2/s and amplitudes 0.01 to 0.04 m; 2.9 % for the second "
-    "mode, 5.2 % in a tank twice as long; see docs/validation.md, \"Standing wave\""))
+    "mode, 5.2 % in a tank twice as long. The cause: the shear stiffness the symmetric "
+    "pressure push gives a particle arrangement under pressure; with "
+    "pressure_gradient='corrected' the period is within 0.2 % (1.4 % at H/dx = 50); see "
+    "docs/validation.md, \"Standing waves\""))
 def test_standing_wave_period_matches_linear_theory(wave):
     assert abs(wave.period_rel_error) <= 0.02, wave.period_rel_error  # WAVE_PERIOD_TOL
 

@@ -12,9 +12,10 @@ from sph_gym.simulation import SimulationError
 from sph_gym.stepper import LAST_SIZE
 
 
-def crowded(method: str, solids: bool = False) -> Scene:
+def crowded(method: str, solids: bool = False, gradient: str = "symmetric") -> Scene:
     """Two bodies dropped onto each other beside the right wall, a floater pushed by a
-    held load, a kinematic paddle, boundary friction; optionally a static obstacle."""
+    held load, a kinematic paddle, boundary friction; optionally a static obstacle and the
+    corrected pressure gradient."""
     bodies = [
         Body(parts=[Box(center=(0.43, 0.42), size=(0.12, 0.12))], density=2000.0,
              friction=0.4),
@@ -28,7 +29,7 @@ def crowded(method: str, solids: bool = False) -> Scene:
                  solids=[Solid(shape=Box(center=(0.0, 0.05), size=(0.1, 0.1)))] if solids
                  else [],
                  fluid=Fluid(boundary_friction=0.2),
-                 solver=Solver(method=method, dt_max=2e-3))
+                 solver=Solver(method=method, dt_max=2e-3, pressure_gradient=gradient))
 
 
 STEPS = {"dfsph": 250, "wcsph": 600}
@@ -43,10 +44,11 @@ def assert_same(a: Simulation, b: Simulation, step: int) -> None:
     assert (a.time, a.dt, a.pressure_peak) == (b.time, b.dt, b.pressure_peak)
 
 
-@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
-@pytest.mark.parametrize("solids", [False, True])
-def test_compiled_step_is_bit_identical_to_reference(method, solids):
-    scene = crowded(method, solids)
+@pytest.mark.parametrize(("method", "solids", "gradient"), [
+    ("dfsph", False, "symmetric"), ("dfsph", True, "symmetric"), ("wcsph", False, "symmetric"),
+    ("wcsph", True, "symmetric"), ("dfsph", False, "corrected"), ("wcsph", True, "corrected")])
+def test_compiled_step_is_bit_identical_to_reference(method, solids, gradient):
+    scene = crowded(method, solids, gradient)
     a, b = Simulation(scene), Simulation(scene)
     contacts = 0
     for k in range(STEPS[method]):
@@ -102,7 +104,7 @@ def test_advance_many_is_bit_identical_to_one_by_one():
 
     from sph_gym.stepper import advance_many
 
-    scenes = [crowded("dfsph"), crowded("dfsph"), crowded("wcsph")]
+    scenes = [crowded("dfsph"), crowded("dfsph", gradient="corrected"), crowded("wcsph")]
     scenes[1].bodies[3].motion = Oscillation(amplitude=(0.02, 0.0), period=0.5)
     batch = [Simulation(s) for s in scenes]
     alone = [Simulation(s) for s in scenes]
