@@ -390,7 +390,8 @@ RECOMMENDED = dict(boundary_pressure="akinci", residual_filter=True, warm_start_
     "increments have a mode that never decays (docs/validation.md); the two-step warm start "
     "of the recommended settings damps it to 1.1 %; Solver.jacobi_weight = 2/3 with the "
     "'akinci' wall alone gives 0.30 % (but 1.06 % at dt_max = 1 ms), and weights 2/3 to 0.9 "
-    "on top of the recommended settings 1.5 to 3.4 %"))
+    "on top of the recommended settings 1.5 to 3.4 %; with pressure_gradient='corrected' "
+    "on top of them 0.91 % (the test below)"))
 def test_hydrostatic_dfsph_deep_column_at_rest_default_steps():
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=5.0,
                       gravity_ramp=1.0, solver=RECOMMENDED)
@@ -398,14 +399,25 @@ def test_hydrostatic_dfsph_deep_column_at_rest_default_steps():
     assert res.max_speed < REST_FRACTION * math.sqrt(2 * G * res.depth), res.max_speed
 
 
+def test_hydrostatic_dfsph_deep_column_at_rest_default_steps_corrected():
+    """With the corrected pressure gradient on top of the recommended settings, the same
+    column at the default dt_max settles (measured 0.91 % of sqrt(2 g H))."""
+    res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=5.0,
+                      gravity_ramp=1.0, solver={**RECOMMENDED, "pressure_gradient": "corrected"})
+    _no_error(res)
+    assert res.max_speed < REST_FRACTION * math.sqrt(2 * G * res.depth), res.max_speed
+
+
+@pytest.mark.parametrize("gradient", ["symmetric", "corrected"])
 @pytest.mark.parametrize("resolution", ["quick", "full"])
-def test_hydrostatic_dfsph_recommended_settings(resolution):
+def test_hydrostatic_dfsph_recommended_settings(resolution, gradient):
     """The "akinci" wall with its solver settings meets every hydrostatic figure at both
     validation resolutions, which the default meets only at the quick one (measured:
     worst pressure row 3.2 % and 3.0 %, max speed 0.81 % and 0.27 % of sqrt(2 g H); the
-    default at the full resolution 7.3 % and 1.78 %)."""
+    default at the full resolution 7.3 % and 1.78 %); so it does with the corrected
+    pressure gradient (2.7 % and 3.8 %, 0.32 % and 0.31 %)."""
     res = hydrostatic(**{"quick": QUICK, "full": FULL}[resolution]["hydrostatic_dfsph"],
-                      solver=RECOMMENDED)
+                      solver={**RECOMMENDED, "pressure_gradient": gradient})
     _no_error(res)
     assert res.density_error < 1e-3, res.density_error
     assert res.max_speed < REST_FRACTION * math.sqrt(2 * G * res.depth), res.max_speed
@@ -414,9 +426,13 @@ def test_hydrostatic_dfsph_recommended_settings(resolution):
     assert res.escaped == 0
 
 
-def test_recommended_settings_do_no_work_on_fluid_at_rest():
+@pytest.mark.parametrize("gradient", ["symmetric", "corrected"])
+def test_recommended_settings_do_no_work_on_fluid_at_rest(gradient):
+    """Measured: 1.3e-5 of g H with the symmetric push; 1.45e-3 with the corrected one,
+    which is not a constraint force of the kernel-sum density and does some work."""
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=2.0,
-                      dt_max=1e-3, viscosity=0.0, solver=RECOMMENDED)
+                      dt_max=1e-3, viscosity=0.0,
+                      solver={**RECOMMENDED, "pressure_gradient": gradient})
     _no_error(res)
     assert res.energy_growth < ENERGY_GROWTH_LIMIT, res.energy_growth
 
