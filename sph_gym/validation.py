@@ -43,6 +43,7 @@ REST_SPEED_TOL = 0.01  # max speed / sqrt(2 g H) for "at rest"
 REST_SPEED_METHODS = ("dfsph",)  # the issue asks "at rest" of DFSPH; WCSPH's is reported
 FRONT_TOL = 0.10  # max relative error of the surge front Z at the experimental T <= 3
 WAVE_PERIOD_TOL = 0.02  # standing wave: period against linear theory
+VORTEX_KEEP_TOL = 0.5  # cell vortex: least amplitude over the viscous decay's, over 1 s
 WALL_VOLUME_TOL = 1e-12  # relative, interior particles of a straight wall
 WALL_DENSITY_TOL = 5e-3  # |rho/rho0 - 1| of the first fluid row next to a wall
 AVERAGE_WINDOW = 0.2  # hydrostatic: also report the pressure averaged over this end fraction
@@ -78,6 +79,7 @@ QUICK = {
     "hydrostatic_wcsph": dict(method="wcsph", spacing=0.025, settle_time=4.0, gravity_ramp=2.0),
     "dam_break": dict(spacing=0.0125),
     "standing_wave": dict(spacing=0.02),
+    "cell_vortex": dict(spacing=0.02),
     "wall_volume": dict(spacing=0.025),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.005,
@@ -93,6 +95,7 @@ FULL = {
     "hydrostatic_wcsph": dict(method="wcsph", spacing=0.0125, settle_time=6.0, gravity_ramp=3.0),
     "dam_break": dict(spacing=0.00625),
     "standing_wave": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
+    "cell_vortex": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "wall_volume": dict(spacing=0.0125),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
                                              settle_time=4.0)
@@ -657,14 +660,33 @@ class CellVortexResult:
     n_fluid: int = 0
     error: str | None = None
     decay_rate: float = math.nan  # 1/s, nu (k^2 + l^2): what viscosity alone gives
+    steps: int = 0
+    wall_seconds: float = 0.0
     time: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, from the start
     mode: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the cell's amplitude / U
     min_ratio: float = math.nan  # least mode / exp(-decay_rate t) over the run
+    min_mode: float = math.nan  # least amplitude: negative if the cell turned back
+
+    name = "cell_vortex"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.time) >= 20
+        return [
+            Measure("cell amplitude over the viscous decay's, least over the run",
+                    self.min_ratio, "1 (exp(-nu (k^2 + l^2) t))",
+                    f">= {VORTEX_KEEP_TOL:g} (never turns back)",
+                    ok and self.min_ratio >= VORTEX_KEEP_TOL),
+            Measure("least cell amplitude (negative: turned back)", self.min_mode,
+                    "> 0", "reported", None),
+            Measure("viscous decay rate nu (k^2 + l^2)", self.decay_rate, "", "reported",
+                    None, "1/s"),
+        ]
 
 
 def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float = 3.0,
-                duration: float = 1.0, solver: dict | None = None) -> CellVortexResult:
-    """A diagnostic of shear stiffness, not one of the report's checks. The tank of
+                duration: float = 1.0, dt_max: float = 1e-3,
+                solver: dict | None = None) -> CellVortexResult:
+    """Shear stiffness: does a steady vortex decay, or spring back? The tank of
     :func:`standing_wave` settles; then every fluid particle gets the velocity of the
     cell ``psi = sin(k x) sin(l y)`` (``k = pi / L``, ``l = pi / H``, largest speed
     ``speed``), a steady flow of the Euler equations with the surface at rest, which a
@@ -672,9 +694,9 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
     cell's amplitude (the velocity field projected on it, over ``speed``) is sampled every
     0.05 s for ``duration`` s. A fluid whose particle arrangement resists shear under
     pressure (docs/validation.md, "Standing waves") springs back: the amplitude changes
-    sign. ``solver`` sets :class:`sph_gym.scene.Solver` fields (``dt_max`` is 1 ms)."""
+    sign. ``solver`` sets any other :class:`sph_gym.scene.Solver` fields."""
     L, H = 1.0, 0.5
-    solver = Solver(**{"dt_max": 1e-3, **(solver or {})})
+    solver = Solver(**{"dt_max": dt_max, **(solver or {})})
     scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(L, 1.5 * H)), solver=solver,
                   blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, H))], gravity_ramp=1.0)
     k, l_ = math.pi / L, math.pi / H
@@ -687,6 +709,7 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
         return np.stack([np.sin(k * x[:, 0]) * np.cos(l_ * x[:, 1]),
                          -(k / l_) * np.cos(k * x[:, 0]) * np.sin(l_ * x[:, 1])], axis=1)
 
+    t_start = time.perf_counter()
     try:
         sim.advance(settle_time)
         sim.v[:] = speed * cell(sim.positions)
@@ -698,10 +721,40 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
             mode.append(float((sim.v * c).sum() / (c * c).sum()) / speed)
     except SimulationError as e:
         res.error = str(e)
+    res.wall_seconds = time.perf_counter() - t_start
+    res.steps = sim.step_count
+    if res.error is not None:
         return res
     res.time, res.mode = np.array(times), np.array(mode)
     res.min_ratio = float(np.min(res.mode / np.exp(-res.decay_rate * res.time)))
+    res.min_mode = float(np.min(res.mode))
     return res
+
+
+def plot_cell_vortex(res: CellVortexResult, path: Path) -> None:
+    """The cell's amplitude against time, with the viscous decay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    if len(res.time):
+        ax.plot(res.time, res.mode, "o-", ms=3, color="C0",
+                label=f"sph_gym, pressure gradient {res.pressure_gradient!r}, "
+                f"dx = {res.spacing:g} m")
+        t = np.linspace(0.0, float(res.time[-1]), 100)
+        ax.plot(t, np.exp(-res.decay_rate * t), "--", color="k", lw=1,
+                label="viscous decay exp(-nu (k^2 + l^2) t)")
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("t after the start of the cell (s)")
+    ax.set_ylabel("cell amplitude / initial")
+    ax.set_title(f"cell vortex: least amplitude over the viscous decay's {res.min_ratio:.3g}"
+                 + (" (diverged)" if res.error else ""), fontsize=10)
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot_standing_wave(res: StandingWaveResult, path: Path) -> None:
@@ -865,6 +918,8 @@ CHECKS = {
     "dam_break": (dam_break, plot_dam_break, "Dam break, surge front (Martin & Moyce 1952)"),
     "standing_wave": (standing_wave, plot_standing_wave,
                       "Standing wave, first sloshing mode (linear theory)"),
+    "cell_vortex": (cell_vortex, plot_cell_vortex,
+                    "Cell vortex, a steady flow that only viscosity may decay"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     **{f"archimedes_{shape}_{ratio:g}": (
@@ -907,6 +962,13 @@ def _describe(name: str, res) -> str:
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Signal: mean(y "
                 "cos k x) over the fluid particles after every step; period from its zero "
                 "crossings, decay rate from its swings.")
+    if name == "cell_vortex":
+        return (f"DFSPH, pressure gradient {res.pressure_gradient!r}, dx = {res.spacing:g} m "
+                f"({res.n_fluid} fluid particles), the standing wave's tank settled "
+                f"{res.settle_time:g} s, then every particle given the velocity of the cell "
+                f"psi = sin(pi x / L) sin(pi y / H) at largest speed {res.speed:g} m/s; "
+                f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Amplitude: the "
+                "velocity field projected on the cell, every 0.05 s for 1 s.")
     if name.startswith("archimedes"):
         size = f"side {res.size:g} m" if res.shape == "box" else f"diameter {res.size:g} m"
         return (f"DFSPH, a {res.shape} of {size} ({res.size / res.spacing:g} particles across, "

@@ -511,10 +511,10 @@ def test_standing_wave_period_with_the_corrected_gradient():
 def test_cell_vortex_does_not_spring_back(gradient):
     """A steady Euler cell in a settled tank decays by viscosity, never turns back: its
     amplitude keeps at least half of exp(-nu (k^2 + l^2) t) over 1 s."""
-    res = cell_vortex(solver={"pressure_gradient": gradient})
+    res = cell_vortex(**QUICK["cell_vortex"], solver={"pressure_gradient": gradient})
     _no_error(res)
     assert len(res.time) >= 20
-    assert res.min_ratio >= 0.5, (res.min_ratio, res.mode.round(3).tolist())
+    assert res.min_ratio >= 0.5, (res.min_ratio, res.mode.round(3).tolist())  # VORTEX_KEEP_TOL
 
 
 def test_gradient_correction_is_exact_on_any_arrangement():
@@ -614,6 +614,19 @@ def test_hydrostatic_full_resolution(name):
 @pytest.mark.slow
 def test_dam_break_full_resolution():
     _check_dam_break(dam_break(**FULL["dam_break"]))
+
+
+@pytest.mark.slow
+def test_wave_and_vortex_full_resolution_corrected():
+    """The corrected pressure gradient at the full resolution: the standing wave within
+    2 % (measured -1.37 %) and the cell vortex never turning back (least ratio 0.72)."""
+    corrected = {"pressure_gradient": "corrected"}
+    wave = standing_wave(**FULL["standing_wave"], solver=corrected)
+    _no_error(wave)
+    assert abs(wave.period_rel_error) <= 0.02, wave.period_rel_error
+    vortex = cell_vortex(**FULL["cell_vortex"], solver=corrected)
+    _no_error(vortex)
+    assert vortex.min_ratio >= 0.5, vortex.min_ratio
 
 
 def test_get_state_set_state_continue_bit_identically():
