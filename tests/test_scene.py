@@ -300,6 +300,8 @@ BAD = [
     ("number where warm_start goes", _set("solver.warm_start", 1),
      ["solver.warm_start", "true or false"]),
     ("negative pressure_cfl", _set("solver.pressure_cfl", -0.5), ["solver.pressure_cfl"]),
+    ("unknown pressure_gradient", _set("solver.pressure_gradient", "renormalised"),
+     ["solver.pressure_gradient", "symmetric", "corrected"]),
 ]
 
 FLOATER = {"shape": "box", "center": [0.5, 0.5], "size": [0.2, 0.2], "density": 500.0}

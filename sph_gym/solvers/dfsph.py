@@ -128,8 +128,8 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
                 vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
     it = 0
     while True:
-        density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc, corrected,
-                 rate)
+        density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
+                     corrected, rate)
         _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res)
         err = _serial_mean(res)
         if (it >= min_it and err <= eta) or it >= max_it:
