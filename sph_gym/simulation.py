@@ -126,7 +126,7 @@ class StepContext:
     speed_of_sound: float
     mirror: float
     coupling: Coupling
-    grad_correction: np.ndarray  # (n, 3): L_xx, L_xy, L_yy (sph_gym.fluid.gradient_correction)
+    grad_correction: np.ndarray  # (n, 6): L_xx, L_xy, L_yy, scratch (fluid.gradient_correction)
     corrected: bool  # Solver.pressure_gradient == "corrected"
 
 
@@ -264,7 +264,8 @@ class Simulation:
         self.n_neighbors = np.zeros(n, dtype=np.int64)
         self.corrected = s.solver.pressure_gradient == "corrected"
         # the kernel gradient correction of each fluid particle, when it is used
-        self.grad_correction = np.zeros((n if self.corrected else 0, 3))
+        # (L_xx, L_xy, L_yy, then the push's scratch: sph_gym.fluid.apply_pressure)
+        self.grad_correction = np.zeros((n if self.corrected else 0, 6))
         self.pressure = np.zeros(n)
         self.kappa_impulse = np.zeros(n)
         self.acc = np.zeros((n, 2))

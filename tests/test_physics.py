@@ -537,7 +537,7 @@ def test_gradient_correction_is_exact_on_any_arrangement():
         M = -sim.V * r.T @ ff.gw[sl]
         Li = np.array([[L[i, 0], L[i, 1]], [L[i, 1], L[i, 2]]])
         if fb.start[i + 1] > fb.start[i] or sim.rho_hat[i] <= 0.9:
-            assert np.array_equal(L[i], [1.0, 0.0, 1.0]), (i, L[i])
+            assert np.array_equal(L[i, :3], [1.0, 0.0, 1.0]), (i, L[i])
             plain += 1
         elif sim.rho_hat[i] >= 0.98:
             assert np.allclose(M @ Li, np.eye(2), rtol=0.0, atol=1e-12), (i, M @ Li)
