@@ -19,6 +19,8 @@ with ``mirror = 1`` for Akinci 2012 eq. 9 and 2 for pressure mirroring (the defa
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -142,10 +144,13 @@ def apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirr
 
 # gradient_correction: particles with rho_hat at or below the first value (the free
 # surface, where the moment matrix lacks the neighbours above) keep the plain gradient,
-# those at or above the second get the full correction, linearly in between; a moment
-# matrix whose determinant is below CORRECTION_MIN_DET is not inverted
+# those at or above the second get the full correction, linearly in between; and the same
+# in the moment matrix's largest eigenvalue deviation from 1: fully corrected up to the
+# first value, plain from the second (a neighbourhood squeezed or torn apart, where the
+# inverse would amplify the push; in a settled tank's interior the deviation is 0.036 at
+# the median, 0.135 at the 99th percentile)
 CORRECTION_DENSITY = (0.9, 0.98)
-CORRECTION_MIN_DET = 0.25
+CORRECTION_DEVIATION = (0.2, 0.4)
 
 
 @kernel()
@@ -158,8 +163,10 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
     and under pressure the symmetric pressure push then resists shear like an elastic
     solid (docs/validation.md, "Standing waves: the cause"). L_i is the identity for
     particles with boundary neighbours (the wall models are calibrated with the plain
-    gradient) and is blended to it at the free surface (CORRECTION_DENSITY)."""
+    gradient) and is blended to it at the free surface (CORRECTION_DENSITY) and where the
+    neighbourhood is far from isotropic (CORRECTION_DEVIATION)."""
     lo, hi = CORRECTION_DENSITY
+    dev_full, dev_none = CORRECTION_DEVIATION
     for i in prange(L.shape[0]):
         L[i, 0] = 1.0
         L[i, 1] = 0.0
@@ -181,9 +188,14 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
             mxx -= rx * ff_gw[s, 0]
             mxy -= rx * ff_gw[s, 1]
             myy -= ry * ff_gw[s, 1]
-        det = mxx * myy - mxy * mxy
-        if det < CORRECTION_MIN_DET:
+        half = 0.5 * (mxx + myy)
+        rad = math.sqrt(0.25 * (mxx - myy) * (mxx - myy) + mxy * mxy)
+        dev = max(abs(half + rad - 1.0), abs(half - rad - 1.0))
+        if dev >= dev_none:
             continue
+        if dev > dev_full:
+            f *= (dev_none - dev) / (dev_none - dev_full)
+        det = mxx * myy - mxy * mxy
         L[i, 0] = 1.0 + f * (myy / det - 1.0)
         L[i, 1] = -f * mxy / det
         L[i, 2] = 1.0 + f * (mxx / det - 1.0)

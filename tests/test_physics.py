@@ -495,8 +495,12 @@ def test_standing_wave_is_measured(wave):
 
 def test_standing_wave_period_with_the_corrected_gradient():
     """With the kernel gradient correction in the pressure push (no shear stiffness from
-    the particle arrangement) the first mode's period is linear theory's."""
-    res = standing_wave(**QUICK["standing_wave"], solver={"pressure_gradient": "corrected"})
+    the particle arrangement) the first mode's period is linear theory's: measured +0.46 %
+    with the recommended "akinci" settings, whose tank is at rest before the wave. With the
+    default mirrored wall, whose tank is not, it reads -1.8 % to +0.1 % as the last bits
+    of the push change (docs/validation.md, "Standing waves: the cause")."""
+    res = standing_wave(**QUICK["standing_wave"],
+                        solver={**RECOMMENDED, "pressure_gradient": "corrected"})
     _no_error(res)
     assert res.half_periods >= 6, res.half_periods
     assert abs(res.period_rel_error) <= 0.02, res.period_rel_error  # WAVE_PERIOD_TOL
@@ -510,7 +514,8 @@ def test_standing_wave_period_with_the_corrected_gradient():
     "corrected"])
 def test_cell_vortex_does_not_spring_back(gradient):
     """A steady Euler cell in a settled tank decays by viscosity, never turns back: its
-    amplitude keeps at least half of exp(-nu (k^2 + l^2) t) over 1 s."""
+    amplitude keeps at least half of exp(-nu (k^2 + l^2) t) over 1 s (measured with the
+    corrected push: 0.75)."""
     res = cell_vortex(**QUICK["cell_vortex"], solver={"pressure_gradient": gradient})
     _no_error(res)
     assert len(res.time) >= 20
@@ -519,8 +524,8 @@ def test_cell_vortex_does_not_spring_back(gradient):
 
 def test_gradient_correction_is_exact_on_any_arrangement():
     """sum_j V x_ji (x) L_i gradW_ij = I to rounding for every fully corrected particle of
-    a jittered block; particles that see the wall, and those at the free surface, keep
-    the plain gradient (L = I), and the blend between is partial."""
+    a jittered block; particles that see the wall, those at the free surface and those
+    whose moment matrix is far from I keep the plain gradient (L = I)."""
     dx = 0.05
     scene = Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
                   blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.6))],
@@ -536,10 +541,11 @@ def test_gradient_correction_is_exact_on_any_arrangement():
         r = sim.x[i] - sim.x[ff.idx[sl]]
         M = -sim.V * r.T @ ff.gw[sl]
         Li = np.array([[L[i, 0], L[i, 1]], [L[i, 1], L[i, 2]]])
-        if fb.start[i + 1] > fb.start[i] or sim.rho_hat[i] <= 0.9:
+        dev = np.abs(np.linalg.eigvalsh(M) - 1.0).max()
+        if fb.start[i + 1] > fb.start[i] or sim.rho_hat[i] <= 0.9 or dev >= 0.4:
             assert np.array_equal(L[i, :3], [1.0, 0.0, 1.0]), (i, L[i])
             plain += 1
-        elif sim.rho_hat[i] >= 0.98:
+        elif sim.rho_hat[i] >= 0.98 and dev <= 0.2:
             assert np.allclose(M @ Li, np.eye(2), rtol=0.0, atol=1e-12), (i, M @ Li)
             assert not np.allclose(M, np.eye(2), atol=1e-3), "the jitter left M = I"
             full += 1
@@ -619,9 +625,10 @@ def test_dam_break_full_resolution():
 @pytest.mark.slow
 def test_wave_and_vortex_full_resolution_corrected():
     """The corrected pressure gradient at the full resolution: the standing wave within
-    2 % (measured -1.37 %) and the cell vortex never turning back (least ratio 0.72)."""
+    2 % (measured +0.67 % with the recommended "akinci" settings) and the cell vortex
+    never turning back (least ratio 0.62 with the default wall)."""
     corrected = {"pressure_gradient": "corrected"}
-    wave = standing_wave(**FULL["standing_wave"], solver=corrected)
+    wave = standing_wave(**FULL["standing_wave"], solver={**RECOMMENDED, **corrected})
     _no_error(wave)
     assert abs(wave.period_rel_error) <= 0.02, wave.period_rel_error
     vortex = cell_vortex(**FULL["cell_vortex"], solver=corrected)
