@@ -391,7 +391,7 @@ RECOMMENDED = dict(boundary_pressure="akinci", residual_filter=True, warm_start_
     "of the recommended settings damps it to 1.1 %; Solver.jacobi_weight = 2/3 with the "
     "'akinci' wall alone gives 0.30 % (but 1.06 % at dt_max = 1 ms), and weights 2/3 to 0.9 "
     "on top of the recommended settings 1.5 to 3.4 %; with pressure_gradient='corrected' "
-    "on top of them 0.91 % (the test below)"))
+    "on top of them 0.86 % (the test below)"))
 def test_hydrostatic_dfsph_deep_column_at_rest_default_steps():
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=5.0,
                       gravity_ramp=1.0, solver=RECOMMENDED)
@@ -401,7 +401,8 @@ def test_hydrostatic_dfsph_deep_column_at_rest_default_steps():
 
 def test_hydrostatic_dfsph_deep_column_at_rest_default_steps_corrected():
     """With the corrected pressure gradient on top of the recommended settings, the same
-    column at the default dt_max settles (measured 0.91 % of sqrt(2 g H))."""
+    column at the default dt_max settles (measured 0.86 % of sqrt(2 g H); 0.91 to 0.94 %
+    in earlier builds of the corrected push)."""
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=5.0,
                       gravity_ramp=1.0, solver={**RECOMMENDED, "pressure_gradient": "corrected"})
     _no_error(res)
@@ -415,7 +416,7 @@ def test_hydrostatic_dfsph_recommended_settings(resolution, gradient):
     validation resolutions, which the default meets only at the quick one (measured:
     worst pressure row 3.2 % and 3.0 %, max speed 0.81 % and 0.27 % of sqrt(2 g H); the
     default at the full resolution 7.3 % and 1.78 %); so it does with the corrected
-    pressure gradient (2.7 % and 3.8 %, 0.32 % and 0.31 %)."""
+    pressure gradient (2.7 % and 1.9 %, 0.39 % and 0.50 %)."""
     res = hydrostatic(**{"quick": QUICK, "full": FULL}[resolution]["hydrostatic_dfsph"],
                       solver={**RECOMMENDED, "pressure_gradient": gradient})
     _no_error(res)
@@ -428,7 +429,7 @@ def test_hydrostatic_dfsph_recommended_settings(resolution, gradient):
 
 @pytest.mark.parametrize("gradient", ["symmetric", "corrected"])
 def test_recommended_settings_do_no_work_on_fluid_at_rest(gradient):
-    """Measured: 1.3e-5 of g H with the symmetric push; 1.45e-3 with the corrected one,
+    """Measured: 1.3e-5 of g H with the symmetric push; 1.9e-3 with the corrected one,
     which is not a constraint force of the kernel-sum density and does some work."""
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=2.0,
                       dt_max=1e-3, viscosity=0.0,
@@ -495,10 +496,10 @@ def test_standing_wave_is_measured(wave):
 
 def test_standing_wave_period_with_the_corrected_gradient():
     """With the kernel gradient correction in the pressure push (no shear stiffness from
-    the particle arrangement) the first mode's period is linear theory's: measured +0.46 %
+    the particle arrangement) the first mode's period is linear theory's: measured +0.57 %
     with the recommended "akinci" settings, whose tank is at rest before the wave. With the
-    default mirrored wall, whose tank is not, it reads -1.8 % to +0.1 % as the last bits
-    of the push change (docs/validation.md, "Standing waves: the cause")."""
+    default mirrored wall, whose tank is not, it read -1.8 % to +0.1 % as the last bits
+    of the push changed (docs/validation.md, "Standing waves: the cause")."""
     res = standing_wave(**QUICK["standing_wave"],
                         solver={**RECOMMENDED, "pressure_gradient": "corrected"})
     _no_error(res)
@@ -515,7 +516,7 @@ def test_standing_wave_period_with_the_corrected_gradient():
 def test_cell_vortex_does_not_spring_back(gradient):
     """A steady Euler cell in a settled tank decays by viscosity, never turns back: its
     amplitude keeps at least half of exp(-nu (k^2 + l^2) t) over 1 s (measured with the
-    corrected push: 0.75)."""
+    corrected push: 0.67)."""
     res = cell_vortex(**QUICK["cell_vortex"], solver={"pressure_gradient": gradient})
     _no_error(res)
     assert len(res.time) >= 20
@@ -559,8 +560,9 @@ def test_gradient_correction_is_exact_on_any_arrangement():
     "viscosities 0.005 to 0.02 m^2/s and amplitudes 0.01 to 0.04 m; 2.9 % for the second "
     "mode, 5.2 % in a tank twice as long. The cause: the shear stiffness the symmetric "
     "pressure push gives a particle arrangement under pressure; with "
-    "pressure_gradient='corrected' the period is within 0.2 % (1.4 % at H/dx = 50); see "
-    "docs/validation.md, \"Standing waves\""))
+    "pressure_gradient='corrected' the period is -0.18 % (-1.2 % at H/dx = 50), +0.57 % "
+    "with the recommended 'akinci' settings; see docs/validation.md, \"Standing waves: the "
+    "cause\""))
 def test_standing_wave_period_matches_linear_theory(wave):
     assert abs(wave.period_rel_error) <= 0.02, wave.period_rel_error  # WAVE_PERIOD_TOL
 
@@ -625,8 +627,8 @@ def test_dam_break_full_resolution():
 @pytest.mark.slow
 def test_wave_and_vortex_full_resolution_corrected():
     """The corrected pressure gradient at the full resolution: the standing wave within
-    2 % (measured +0.67 % with the recommended "akinci" settings) and the cell vortex
-    never turning back (least ratio 0.62 with the default wall)."""
+    2 % (measured +0.75 % with the recommended "akinci" settings) and the cell vortex
+    never turning back (least ratio 0.69 with the default wall)."""
     corrected = {"pressure_gradient": "corrected"}
     wave = standing_wave(**FULL["standing_wave"], solver={**RECOMMENDED, **corrected})
     _no_error(wave)
