@@ -44,6 +44,7 @@ REST_SPEED_METHODS = ("dfsph",)  # the issue asks "at rest" of DFSPH; WCSPH's is
 FRONT_TOL = 0.10  # max relative error of the surge front Z at the experimental T <= 3
 WAVE_PERIOD_TOL = 0.02  # standing wave: period against linear theory
 VORTEX_KEEP_TOL = 0.5  # cell vortex: least amplitude over the viscous decay's, over 1 s
+VORTEX_SAMPLE = 0.05  # s, cell vortex: time between samples of the cell's amplitude
 WALL_VOLUME_TOL = 1e-12  # relative, interior particles of a straight wall
 WALL_DENSITY_TOL = 5e-3  # |rho/rho0 - 1| of the first fluid row next to a wall
 AVERAGE_WINDOW = 0.2  # hydrostatic: also report the pressure averaged over this end fraction
@@ -569,6 +570,21 @@ class StandingWaveResult:
         ]
 
 
+def _wave_tank(spacing: float, length: float, depth: float, dt_max: float | None,
+               solver: dict | None, method: str | None = None) -> Scene:
+    """The closed tank ``[0, L] x [0, 1.5 H]`` filled to ``H`` of :func:`standing_wave` and
+    :func:`cell_vortex`, gravity ramped over 1 s; ``dt_max`` (unless None) over the
+    ``solver`` fields."""
+    settings = dict(solver or {})
+    if dt_max is not None:
+        settings["dt_max"] = dt_max
+    if method is not None:
+        settings["method"] = method
+    return Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(length, 1.5 * depth)),
+                 solver=Solver(**settings), blocks=[FluidBlock(lo=(0.0, 0.0), hi=(length, depth))],
+                 gravity_ramp=1.0)
+
+
 def standing_wave(spacing: float = 0.02, method: str = "dfsph", length: float = 1.0,
                   depth: float = 0.5, amplitude: float = 0.02, settle_time: float = 3.0,
                   periods: float = 4.5, dt_max: float | None = 1e-3,
@@ -590,12 +606,7 @@ def standing_wave(spacing: float = 0.02, method: str = "dfsph", length: float = 
     5 ms (docs/validation.md). ``solver`` sets any other :class:`sph_gym.scene.Solver`
     fields, e.g. ``{"pressure_gradient": "corrected"}``."""
     L, H, A = float(length), float(depth), float(amplitude)
-    settings = dict(solver or {})
-    if dt_max is not None:
-        settings["dt_max"] = dt_max
-    solver = Solver(method=method, **settings)
-    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(L, 1.5 * H)), solver=solver,
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, H))], gravity_ramp=1.0)
+    scene = _wave_tank(spacing, L, H, dt_max, solver, method)
     g = _g(scene)
     k = math.pi / L
     omega = math.sqrt(g * k * math.tanh(k * H))
@@ -656,6 +667,8 @@ class CellVortexResult:
     spacing: float
     speed: float  # m/s, the imposed cell's largest speed
     settle_time: float
+    duration: float  # s, sampled after the start of the cell
+    method: str
     pressure_gradient: str
     n_fluid: int = 0
     error: str | None = None
@@ -670,7 +683,7 @@ class CellVortexResult:
     name = "cell_vortex"
 
     def measures(self) -> list[Measure]:
-        ok = self.error is None and len(self.time) >= 20
+        ok = self.error is None and len(self.time) >= round(self.duration / VORTEX_SAMPLE)
         return [
             Measure("cell amplitude over the viscous decay's, least over the run",
                     self.min_ratio, "1 (exp(-nu (k^2 + l^2) t))",
@@ -692,17 +705,16 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
     ``speed``), a steady flow of the Euler equations with the surface at rest, which a
     fluid's viscosity decays as ``exp(-nu (k^2 + l^2) t)`` and nothing turns back. The
     cell's amplitude (the velocity field projected on it, over ``speed``) is sampled every
-    0.05 s for ``duration`` s. A fluid whose particle arrangement resists shear under
+    ``VORTEX_SAMPLE`` s for ``duration`` s. A fluid whose particle arrangement resists shear under
     pressure (docs/validation.md, "Standing waves") springs back: the amplitude changes
     sign. ``solver`` sets any other :class:`sph_gym.scene.Solver` fields."""
     L, H = 1.0, 0.5
-    solver = Solver(**{"dt_max": dt_max, **(solver or {})})
-    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(L, 1.5 * H)), solver=solver,
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, H))], gravity_ramp=1.0)
+    scene = _wave_tank(spacing, L, H, dt_max, solver)
     k, l_ = math.pi / L, math.pi / H
     sim = Simulation(scene)
     res = CellVortexResult(spacing=spacing, speed=speed, settle_time=settle_time,
-                           pressure_gradient=solver.pressure_gradient, n_fluid=sim.n_fluid,
+                           duration=duration, method=scene.solver.method,
+                           pressure_gradient=scene.solver.pressure_gradient, n_fluid=sim.n_fluid,
                            decay_rate=scene.fluid.viscosity * (k * k + l_ * l_))
 
     def cell(x: np.ndarray) -> np.ndarray:  # unit largest speed
@@ -714,7 +726,7 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
         sim.advance(settle_time)
         sim.v[:] = speed * cell(sim.positions)
         t0, times, mode = sim.time, [0.0], [1.0]
-        for t in np.arange(0.05, duration + 1e-9, 0.05):
+        for t in np.arange(VORTEX_SAMPLE, duration + 1e-9, VORTEX_SAMPLE):
             sim.advance(t0 + t)
             c = cell(sim.positions)
             times.append(sim.time - t0)
@@ -963,12 +975,14 @@ def _describe(name: str, res) -> str:
                 "cos k x) over the fluid particles after every step; period from its zero "
                 "crossings, decay rate from its swings.")
     if name == "cell_vortex":
-        return (f"DFSPH, pressure gradient {res.pressure_gradient!r}, dx = {res.spacing:g} m "
+        return (f"{res.method.upper()}, pressure gradient {res.pressure_gradient!r}, dx = "
+                f"{res.spacing:g} m "
                 f"({res.n_fluid} fluid particles), the standing wave's tank settled "
                 f"{res.settle_time:g} s, then every particle given the velocity of the cell "
                 f"psi = sin(pi x / L) sin(pi y / H) at largest speed {res.speed:g} m/s; "
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Amplitude: the "
-                "velocity field projected on the cell, every 0.05 s for 1 s.")
+                f"velocity field projected on the cell, every {VORTEX_SAMPLE:g} s for "
+                f"{res.duration:g} s.")
     if name.startswith("archimedes"):
         size = f"side {res.size:g} m" if res.shape == "box" else f"diameter {res.size:g} m"
         return (f"DFSPH, a {res.shape} of {size} ({res.size / res.spacing:g} particles across, "

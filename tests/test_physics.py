@@ -28,6 +28,8 @@ from sph_gym.neighbors import Grid, bin_points, brute_force_neighbors, find_neig
 from sph_gym.validation import (
     FULL,
     QUICK,
+    VORTEX_KEEP_TOL,
+    WAVE_PERIOD_TOL,
     cell_vortex,
     dam_break,
     hydrostatic,
@@ -504,7 +506,7 @@ def test_standing_wave_period_with_the_corrected_gradient():
                         solver={**RECOMMENDED, "pressure_gradient": "corrected"})
     _no_error(res)
     assert res.half_periods >= 6, res.half_periods
-    assert abs(res.period_rel_error) <= 0.02, res.period_rel_error  # WAVE_PERIOD_TOL
+    assert abs(res.period_rel_error) <= WAVE_PERIOD_TOL, res.period_rel_error
 
 
 @pytest.mark.parametrize("gradient", [
@@ -520,7 +522,7 @@ def test_cell_vortex_does_not_spring_back(gradient):
     res = cell_vortex(**QUICK["cell_vortex"], solver={"pressure_gradient": gradient})
     _no_error(res)
     assert len(res.time) >= 20
-    assert res.min_ratio >= 0.5, (res.min_ratio, res.mode.round(3).tolist())  # VORTEX_KEEP_TOL
+    assert res.min_ratio >= VORTEX_KEEP_TOL, (res.min_ratio, res.mode.round(3).tolist())
 
 
 def test_gradient_correction_is_exact_on_any_arrangement():
@@ -564,7 +566,7 @@ def test_gradient_correction_is_exact_on_any_arrangement():
     "with the recommended 'akinci' settings; see docs/validation.md, \"Standing waves: the "
     "cause\""))
 def test_standing_wave_period_matches_linear_theory(wave):
-    assert abs(wave.period_rel_error) <= 0.02, wave.period_rel_error  # WAVE_PERIOD_TOL
+    assert abs(wave.period_rel_error) <= WAVE_PERIOD_TOL, wave.period_rel_error
 
 
 # ------------------------------------------------------------------- determinism, state
@@ -632,10 +634,10 @@ def test_wave_and_vortex_full_resolution_corrected():
     corrected = {"pressure_gradient": "corrected"}
     wave = standing_wave(**FULL["standing_wave"], solver={**RECOMMENDED, **corrected})
     _no_error(wave)
-    assert abs(wave.period_rel_error) <= 0.02, wave.period_rel_error
+    assert abs(wave.period_rel_error) <= WAVE_PERIOD_TOL, wave.period_rel_error
     vortex = cell_vortex(**FULL["cell_vortex"], solver=corrected)
     _no_error(vortex)
-    assert vortex.min_ratio >= 0.5, vortex.min_ratio
+    assert vortex.min_ratio >= VORTEX_KEEP_TOL, vortex.min_ratio
 
 
 def test_get_state_set_state_continue_bit_identically():
