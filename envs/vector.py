@@ -67,7 +67,7 @@ class SphVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
         self._batch = None  # the typed list of the simulations' argument tuples
-        self._batch_sims: list = []
+        self._batch_args: list = []  # what it was made of
         self._until = np.zeros(self.num_envs)
         self._last = np.zeros((self.num_envs, LAST_SIZE))
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
@@ -160,11 +160,14 @@ class SphVectorEnv(VectorEnv):
                 except SimulationError as e:
                     errors[i] = e
             return errors
-        sims = [env.sim for env in self.envs]
-        if self._batch is None or any(a is not b for a, b in zip(sims, self._batch_sims,
-                                                                  strict=True)):
-            self._batch = List(args)  # built once: the arrays are the simulations' own
-            self._batch_sims = sims
+        # made again only when a simulation's arguments are other arrays than before (a
+        # new simulation, or one whose neighbour workspace grew): the arrays are the
+        # simulations' own, changed in place
+        if self._batch is None or any(
+                x is not y for a, b in zip(args, self._batch_args, strict=True)
+                for x, y in zip(a, b, strict=True)):
+            self._batch = List(args)
+            self._batch_args = args
         for i, env in enumerate(self.envs):
             self._until[i] = env.sim.time
         for i in stepping:

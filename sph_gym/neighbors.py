@@ -76,10 +76,16 @@ def block_of(x, y, lox, loy, inv_cell, nx, ny):
 def sorted_points(xs, order):
     """The points ``xs`` in cell order: ``out[s] = xs[order[s]]`` (see counting_sort)."""
     out = np.empty((order.shape[0], 2))
+    sorted_points_into(xs, order, out)
+    return out
+
+
+@njit(cache=True)
+def sorted_points_into(xs, order, out):
+    """:func:`sorted_points` into ``out`` (at least as many rows as ``order``)."""
     for s in range(order.shape[0]):
         out[s, 0] = xs[order[s], 0]
         out[s, 1] = xs[order[s], 1]
-    return out
 
 
 @njit(cache=True)
@@ -87,9 +93,21 @@ def counting_sort(xs, lox, loy, inv_cell, nx, ny):
     """Bin points into cells. Returns ``(cell_start, order)``: the points of cell ``c``
     (row-major, ``c = cy * nx + cx``) are ``order[cell_start[c]:cell_start[c+1]]``."""
     n = xs.shape[0]
-    ncell = nx * ny
     cell_of = np.empty(n, dtype=np.int64)
-    counts = np.zeros(ncell + 1, dtype=np.int64)
+    counts = np.empty(nx * ny + 1, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, counts, order)
+    return counts, order
+
+
+@njit(cache=True)
+def counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, counts, order):
+    """:func:`counting_sort` into given arrays (a step's workspace, :func:`neighbor_work`):
+    ``cell_of`` and ``order`` of ``len(xs)``, ``counts`` of ``nx * ny + 1`` (int64).
+    ``counts`` ends as ``cell_start``."""
+    n = xs.shape[0]
+    ncell = nx * ny
+    counts[:] = 0
     for i in range(n):
         cx, cy = _cell_of(xs[i, 0], xs[i, 1], lox, loy, inv_cell, nx, ny)
         c = cy * nx + cx
@@ -97,13 +115,15 @@ def counting_sort(xs, lox, loy, inv_cell, nx, ny):
         counts[c + 1] += 1
     for c in range(ncell):
         counts[c + 1] += counts[c]
-    cursor = counts[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
+    # counts[c] is the cursor of cell c while the points are placed; it ends at the start
+    # of cell c + 1, and the shift afterwards makes it the start of cell c again
     for i in range(n):
         c = cell_of[i]
-        order[cursor[c]] = i
-        cursor[c] += 1
-    return counts, order
+        order[counts[c]] = i
+        counts[c] += 1
+    for c in range(ncell, 0, -1):
+        counts[c] = counts[c - 1]
+    counts[0] = 0
 
 
 # accepted neighbours remembered per query by the first traversal (int32: 128 bytes per
@@ -161,18 +181,31 @@ def _write(p, s, dx, dy, r2, inv_h, sigma, order, idx, w, gw):
     gw[p, 1] = dy * f
 
 
-@kernel()
+@kernel(parallel=False)
 def _build(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h):
+    """:func:`_build_into` with arrays of its own: ``(start, idx, w, gw)``."""
+    nq = xq.shape[0]
+    return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h,
+                       np.empty((xs.shape[0], 2)), np.empty(nq + 1, dtype=np.int64),
+                       np.empty((nq, SLOTS), dtype=np.int32), np.empty(0, dtype=np.int32),
+                       np.empty(0), np.empty((0, 2)))
+
+
+@kernel()
+def _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted_xs, count,
+                slots, idx, w, gw):
     """Two passes over the queries: count (and note the accepted slots), then write the
     pairs of each query from the slots, or by a second traversal if it had more than
-    SLOTS neighbours."""
+    SLOTS neighbours. ``sorted_xs`` (a row per source), ``count`` (``nq + 1``), ``slots``
+    (``nq x SLOTS``) and the pair arrays ``idx``, ``w``, ``gw`` are a workspace
+    (:func:`neighbor_work`) kept from step to step: a step that allocates its lists anew pays for
+    the fresh pages. Returns ``(count, idx, w, gw)`` cut to the pairs found, views of the
+    workspace, or new arrays if it holds fewer pairs than were found (``count[nq]``)."""
     sigma = cubic_sigma(h, 2)
     inv_h = 1.0 / h
     nq = xq.shape[0]
-    sorted_xs = sorted_points(xs, order)
-    count = np.empty(nq + 1, dtype=np.int64)
+    sorted_points_into(xs, order, sorted_xs)
     count[0] = 0
-    slots = np.empty((nq, SLOTS), dtype=np.int32)
     no_i = np.empty(0, dtype=np.int32)
     no_w = np.empty(0, dtype=np.float64)
     no_g = np.empty((0, 2), dtype=np.float64)
@@ -182,9 +215,14 @@ def _build(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h):
     for i in range(nq):
         count[i + 1] += count[i]
     nnz = count[nq]
-    idx = np.empty(nnz, dtype=np.int32)
-    w = np.empty(nnz, dtype=np.float64)
-    gw = np.empty((nnz, 2), dtype=np.float64)
+    if nnz > idx.shape[0]:
+        idx = np.empty(nnz, dtype=np.int32)
+        w = np.empty(nnz, dtype=np.float64)
+        gw = np.empty((nnz, 2), dtype=np.float64)
+    else:
+        idx = idx[:nnz]
+        w = w[:nnz]
+        gw = gw[:nnz]
     for i in prange(nq):
         k = count[i + 1] - count[i]
         if k > SLOTS:
@@ -199,6 +237,34 @@ def _build(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h):
             dy = yi - sorted_xs[s, 1]
             _write(count[i] + m, s, dx, dy, dx * dx + dy * dy, inv_h, sigma, order, idx, w, gw)
     return count, idx, w, gw
+
+
+# pairs a fresh workspace holds per query: a 2D fluid at h = 2 dx has about 13 fluid
+# neighbours; next to walls a fluid particle has a few boundary ones, in the bulk none.
+# A step that finds more pairs allocates its lists anew, and the simulation then grows
+# the workspace (Simulation._grow_work)
+WORK_FLUID_PAIRS = 16
+WORK_BOUNDARY_PAIRS = 2
+WORK_GROWTH = 1.25
+
+
+def neighbor_work(n_queries: int, n_sources: int, grid: Grid, pairs: int) -> tuple:
+    """A workspace for one neighbour list of the compiled step (counting_sort_into and
+    _build_into): ``(cell_of, counts, order, sorted_xs, count, slots, idx, w, gw)``,
+    with room for ``pairs`` pairs."""
+    return (np.empty(n_sources, dtype=np.int64),
+            np.zeros(grid.shape[0] * grid.shape[1] + 1, dtype=np.int64),
+            np.empty(n_sources, dtype=np.int64), np.empty((n_sources, 2)),
+            np.zeros(n_queries + 1, dtype=np.int64),
+            np.empty((n_queries, SLOTS), dtype=np.int32), np.empty(pairs, dtype=np.int32),
+            np.empty(pairs), np.empty((pairs, 2)))
+
+
+def work_pairs_needed(work: tuple) -> int | None:
+    """The pairs the last build into ``work`` found, if more than it holds (else None):
+    the size to grow it to, with a margin, is ``WORK_GROWTH`` times that."""
+    found = int(work[4][-1])
+    return found if found > work[6].shape[0] else None
 
 
 def find_neighbors(queries: np.ndarray, sources: np.ndarray, grid: Grid, h: float,

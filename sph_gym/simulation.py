@@ -29,7 +29,17 @@ from .fluid import (
     kick,
     non_pressure_acceleration,
 )
-from .neighbors import Grid, NeighborList, bin_points, find_neighbors
+from .neighbors import (
+    WORK_BOUNDARY_PAIRS,
+    WORK_FLUID_PAIRS,
+    WORK_GROWTH,
+    Grid,
+    NeighborList,
+    bin_points,
+    find_neighbors,
+    neighbor_work,
+    work_pairs_needed,
+)
 from .rigid import (
     DYNAMIC,
     KINDS,
@@ -278,6 +288,11 @@ class Simulation:
         self.last_info: StepInfo | None = None
         self.pressure_peak = 0.0  # Pa, see _time_step
         self._compiled = None  # the argument tuples of the compiled step, made at step 1
+        # the compiled step's neighbour lists are built into these, kept from step to step
+        self._work = (neighbor_work(len(self.x), len(self.x), self.grid,
+                                    WORK_FLUID_PAIRS * len(self.x)),
+                      neighbor_work(len(self.x), len(self.xb), self.grid,
+                                    WORK_BOUNDARY_PAIRS * len(self.x)))
         self._clock = np.zeros(4)  # time, dt, pressure peak, step count: see advance()
         self._motion = np.zeros((self.n_bodies, MOTION_COLUMNS))
         self._gravity = np.array([*s.gravity, s.gravity_ramp], dtype=np.float64)
@@ -621,10 +636,11 @@ class Simulation:
         gx, gy = self.scene.gravity_at(self.time)
         if self._compiled is None:
             self._compiled = self._compiled_args()
-        fluid, bnd, bodies, solver, params, grid = self._compiled
+        fluid, bnd, bodies, solver, params, grid, work = self._compiled
         (dt, self.pressure_peak, p_it, p_err, div_it, div_err, bad, _, top,
-         bodies_ok) = compiled_step(fluid, bnd, bodies, solver, params, grid, self.dt,
+         bodies_ok) = compiled_step(fluid, bnd, bodies, solver, params, grid, work, self.dt,
                                     self.pressure_peak, float(gx), float(gy))
+        self._grow_work()
         if p_err < 0.0:  # WCSPH: the mean compression, summed as numpy sums
             p_err = float(np.mean(self.solver._res))
         self.dt = dt
@@ -645,7 +661,7 @@ class Simulation:
         self._place_bodies(self.time)
         if self._compiled is None:
             self._compiled = self._compiled_args()
-        fluid, bnd, bodies, _, params, grid = self._compiled
+        fluid, bnd, bodies, _, params, grid, _ = self._compiled
         return int(compiled_keep_out(fluid, bnd, bodies, params, grid))
 
     def _compiled_args(self) -> tuple:
@@ -691,7 +707,22 @@ class Simulation:
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
                   bool(sv.warm_start_steps == 2), self.corrected)
-        return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid)
+        return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work
+
+    def _grow_work(self) -> None:
+        """After a compiled step: a neighbour list that found more pairs than its workspace
+        holds (the step allocated it anew) gets a workspace with room for WORK_GROWTH times
+        as many, and the compiled arguments are made again with it."""
+        grown = list(self._work)
+        for k, work in enumerate(self._work):
+            found = work_pairs_needed(work)
+            if found is not None:
+                n_sources = work[0].shape[0]
+                grown[k] = neighbor_work(work[4].shape[0] - 1, n_sources, self.grid,
+                                         int(WORK_GROWTH * found))
+        if any(a is not b for a, b in zip(grown, self._work, strict=True)):
+            self._work = tuple(grown)
+            self._compiled = None
 
     def advance(self, until: float) -> StepInfo | None:
         """Step until the simulated time reaches ``until``, as :meth:`run` without a
@@ -728,6 +759,7 @@ class Simulation:
         c = self._clock
         self.time, self.dt, self.pressure_peak = float(c[0]), float(c[1]), float(c[2])
         self.step_count = int(c[3])
+        self._grow_work()
         if n == 0:
             return self.last_info
         if last[6] != 0.0:

@@ -36,7 +36,7 @@ from .fluid import (
     non_pressure_acceleration,
 )
 from .jit import kernel, serial
-from .neighbors import _build, counting_sort
+from .neighbors import _build, _build_into, counting_sort, counting_sort_into
 from .rigid import (
     DYNAMIC,
     contact_constraints,
@@ -181,8 +181,21 @@ def bodies_ok(bodies, runaway, lo, hi):
 
 
 @kernel(parallel=False)
-def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, gy):
-    """One step of Simulation.step_reference, compiled. Returns (dt, pressure_peak,
+def _neighbors(xq, xs, grid, h, work):
+    """The neighbour list of queries ``xq`` among sources ``xs`` (sph_gym.neighbors), built
+    in the workspace ``work``: ``(start, idx, w, gw)``."""
+    lox, loy, inv_cell, nx, ny = grid
+    cell_of, cell_start, order, sorted_xs, count, slots, idx, w, gw = work
+    counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, cell_start, order)
+    return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted_xs,
+                       count, slots, idx, w, gw)
+
+
+@kernel(parallel=False)
+def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak, gx, gy):
+    """One step of Simulation.step_reference, compiled; ``work`` holds the neighbour lists'
+    workspaces (fluid-fluid, fluid-boundary: sph_gym.neighbors.neighbor_work), kept from
+    step to step. Returns (dt, pressure_peak,
     pressure iterations, pressure error, divergence iterations, divergence error, index
     of the first bad fluid particle or -1, its cause, the largest squared speed, whether
     the bodies are sound)."""
@@ -195,16 +208,11 @@ def step(fluid, bnd, bodies, solver, params, grid, dt_prev, pressure_peak, gx, g
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
      contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step, corrected) = params
     method = int(ts_params[0])
-    lox, loy, inv_cell, nx, ny = grid
     n_bodies = pos.shape[0]
 
     # neighbours
-    fluid_bins = counting_sort(x, lox, loy, inv_cell, nx, ny)
-    ff_start, ff_idx, ff_w, ff_gw = _build(x, x, fluid_bins[0], fluid_bins[1], lox, loy,
-                                           inv_cell, nx, ny, h)
-    bnd_bins = counting_sort(xb, lox, loy, inv_cell, nx, ny)
-    fb_start, fb_idx, fb_w, fb_gw = _build(x, xb, bnd_bins[0], bnd_bins[1], lox, loy,
-                                           inv_cell, nx, ny, hb)
+    ff_start, ff_idx, ff_w, ff_gw = _neighbors(x, x, grid, h, work[0])
+    fb_start, fb_idx, fb_w, fb_gw = _neighbors(x, xb, grid, hb, work[1])
     density_and_factor(ff_start, ff_w, ff_gw, fb_start, fb_idx, fb_w, fb_gw, V, Vb, mirror,
                        rho_hat, alpha, n_nb)
     if corrected:
@@ -345,8 +353,8 @@ def gravity_at(t, g):
 
 
 @kernel(parallel=False)
-def advance(fluid, bnd, bodies, solver, params, grid, motion, pos0, gravity, clock, until,
-            last):
+def advance(fluid, bnd, bodies, solver, params, grid, work, motion, pos0, gravity, clock,
+            until, last):
     """Simulation.run(until) without a callback: steps (kinematic bodies placed, then
     :func:`step`) while ``clock[0] < until - 1e-12``. ``clock`` = [time, dt, pressure
     peak, step count] is updated; ``last`` receives the last step's diagnostics [dt,
@@ -363,7 +371,8 @@ def advance(fluid, bnd, bodies, solver, params, grid, motion, pos0, gravity, clo
             place_particles(first, body_local, body_of, pos, angle, vel, omega, xb, vb)
         gx, gy = gravity_at(t, gravity)
         (dt, clock[2], p_it, p_err, div_it, div_err, bad, _, top,
-         ok) = step(fluid, bnd, bodies, solver, params, grid, clock[1], clock[2], gx, gy)
+         ok) = step(fluid, bnd, bodies, solver, params, grid, work, clock[1], clock[2], gx,
+                    gy)
         clock[1] = dt
         clock[0] = t + dt
         clock[3] += 1.0
@@ -389,6 +398,7 @@ def advance_many(sims, until, last, steps):
     runs the serial build of every pass): ``sims`` is a typed list of advance's argument
     tuples, ``until``, ``last`` and ``steps`` have one row per simulation."""
     for e in prange(until.shape[0]):
-        fluid, bnd, bodies, solver, params, grid, motion, pos0, gravity, clock = sims[int(e)]
-        steps[e] = ADVANCE_SERIAL(fluid, bnd, bodies, solver, params, grid, motion, pos0,
-                                  gravity, clock, until[e], last[e])
+        (fluid, bnd, bodies, solver, params, grid, work, motion, pos0, gravity,
+         clock) = sims[int(e)]
+        steps[e] = ADVANCE_SERIAL(fluid, bnd, bodies, solver, params, grid, work, motion,
+                                  pos0, gravity, clock, until[e], last[e])

@@ -120,3 +120,31 @@ def test_advance_many_is_bit_identical_to_one_by_one():
         b.advance(until[k])
         assert a.last_info == b.last_info
         assert_same(a, b, a.step_count)
+
+
+def test_neighbour_workspace_grows_and_keeps_the_bits():
+    """The compiled step builds its neighbour lists into a workspace kept from step to
+    step. A step that finds more pairs than the workspace holds allocates its lists anew
+    (same bits as the reference) and the workspace grows to hold them: later steps build
+    in place."""
+    from sph_gym.neighbors import WORK_GROWTH, neighbor_work, work_pairs_needed
+
+    scene = crowded("dfsph")
+    a, b = Simulation(scene), Simulation(scene)
+    ff = a._work[0]
+    a._work = (ff, neighbor_work(len(a.x), len(a.xb), a.grid, 0))  # no room at all
+    for k in range(30):
+        a.step()
+        b.step_reference()
+        assert_same(a, b, k)
+        if k == 0:
+            fb = a._work[1]
+            assert fb[6].shape[0] == int(WORK_GROWTH * b.fb.idx.shape[0])
+        assert work_pairs_needed(a._work[0]) is None
+        assert work_pairs_needed(a._work[1]) is None
+    assert a._work[0] is ff, "the fluid pairs outgrew a workspace of 16 per particle"
+    assert a._work[1] is fb, "the boundary workspace grew again"
+    # the lists of the last step were built in the workspace: the same pairs, in place
+    assert np.array_equal(fb[6][:b.fb.idx.shape[0]], b.fb.idx)
+    assert np.array_equal(ff[6][:b.ff.idx.shape[0]], b.ff.idx)
+    assert np.array_equal(ff[8][:b.ff.idx.shape[0]], b.ff.gw)
