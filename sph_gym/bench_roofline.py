@@ -141,11 +141,13 @@ def main(argv=None) -> None:
     numba.set_num_threads(args.threads)
     from .bench import reference_scene
     from .fluid import apply_pressure, density_and_factor, density_rate, non_pressure_acceleration
-    from .neighbors import bin_points, find_neighbors
-    from .simulation import Simulation
+    from .neighbors import bin_points
+    from .simulation import Simulation, _grid_tuple
+    from .stepper import _neighbors as step_neighbors
 
     sim = Simulation(reference_scene(args.radius))
     sim.run(0.3)
+    grid = _grid_tuple(sim.grid)
     sim._find_neighbors()
     sim._densities()
     ff, fb = sim.ff, sim.fb
@@ -160,9 +162,10 @@ def main(argv=None) -> None:
     acc = np.zeros_like(sim.v)
     gx, gy = sim.scene.gravity
     timings = {
+        # as the step builds them: both counting sorts, into the step's workspaces
         "neighbour lists (fluid and boundary)": _best(lambda: (
-            find_neighbors(sim.x, sim.x, sim.grid, sim.h, binned=bins),
-            find_neighbors(sim.x, sim.xb, sim.grid, sim.hb)), args.repeats),
+            step_neighbors(sim.x, sim.x, grid, sim.h, sim._work[0]),
+            step_neighbors(sim.x, sim.xb, grid, sim.hb, sim._work[1])), args.repeats),
         "density + DFSPH factor": _best(lambda: density_and_factor(
             ff.start, ff.w, ff.gw, fb.start, fb.idx, fb.w, fb.gw, sim.V, sim.Vb, sim.mirror,
             sim.rho_hat, sim.alpha, sim.n_neighbors), args.repeats),

@@ -248,15 +248,18 @@ WORK_BOUNDARY_PAIRS = 2
 WORK_GROWTH = 1.25
 
 
-def neighbor_work(n_queries: int, n_sources: int, grid: Grid, pairs: int) -> tuple:
+def neighbor_work(n_queries: int, n_sources: int, grid: Grid, pairs: int,
+                  slots: np.ndarray | None = None) -> tuple:
     """A workspace for one neighbour list of the compiled step (counting_sort_into and
     _build_into): ``(cell_of, counts, order, sorted_xs, count, slots, idx, w, gw)``,
-    with room for ``pairs`` pairs."""
+    with room for ``pairs`` pairs. ``slots`` is scratch within one build: lists built one
+    after the other with the same queries may share it (pass another workspace's)."""
+    if slots is None:
+        slots = np.empty((n_queries, SLOTS), dtype=np.int32)
     return (np.empty(n_sources, dtype=np.int64),
             np.zeros(grid.shape[0] * grid.shape[1] + 1, dtype=np.int64),
             np.empty(n_sources, dtype=np.int64), np.empty((n_sources, 2)),
-            np.zeros(n_queries + 1, dtype=np.int64),
-            np.empty((n_queries, SLOTS), dtype=np.int32), np.empty(pairs, dtype=np.int32),
+            np.zeros(n_queries + 1, dtype=np.int64), slots, np.empty(pairs, dtype=np.int32),
             np.empty(pairs), np.empty((pairs, 2)))
 
 

@@ -289,10 +289,11 @@ class Simulation:
         self.pressure_peak = 0.0  # Pa, see _time_step
         self._compiled = None  # the argument tuples of the compiled step, made at step 1
         # the compiled step's neighbour lists are built into these, kept from step to step
-        self._work = (neighbor_work(len(self.x), len(self.x), self.grid,
-                                    WORK_FLUID_PAIRS * len(self.x)),
-                      neighbor_work(len(self.x), len(self.xb), self.grid,
-                                    WORK_BOUNDARY_PAIRS * len(self.x)))
+        # (both are built for the fluid particles, one after the other: one scratch of
+        # accepted slots serves both)
+        ff_work = neighbor_work(n, n, self.grid, WORK_FLUID_PAIRS * n)
+        self._work = (ff_work, neighbor_work(n, len(self.xb), self.grid,
+                                             WORK_BOUNDARY_PAIRS * n, slots=ff_work[5]))
         self._clock = np.zeros(4)  # time, dt, pressure peak, step count: see advance()
         self._motion = np.zeros((self.n_bodies, MOTION_COLUMNS))
         self._gravity = np.array([*s.gravity, s.gravity_ramp], dtype=np.float64)
@@ -719,7 +720,7 @@ class Simulation:
             if found is not None:
                 n_sources = work[0].shape[0]
                 grown[k] = neighbor_work(work[4].shape[0] - 1, n_sources, self.grid,
-                                         int(WORK_GROWTH * found))
+                                         int(WORK_GROWTH * found), slots=work[5])
         if any(a is not b for a, b in zip(grown, self._work, strict=True)):
             self._work = tuple(grown)
             self._compiled = None
