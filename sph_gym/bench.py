@@ -341,25 +341,33 @@ def run_ours(radius: float, sim_time: float, solver: str, threads: int, timeout:
 
 
 def run_peer(python: str, radius: float, sim_time: float, boundary: int | None, threads: int,
-             preload: str | None, timeout: float, driver: Path = PEER_DRIVER) -> dict:
-    """One peer run through benchmarks/splash_bench.py; ``boundary`` None: the scene's own."""
+             preload: str | None, timeout: float, driver: Path = PEER_DRIVER,
+             settings: tuple[str, ...] = ()) -> dict:
+    """One peer run through benchmarks/splash_bench.py; ``boundary`` None: the scene's own;
+    ``settings``: more ``KEY=VALUE`` overrides of its scene (splash_bench.py's ``--set``),
+    named in the row's boundary label."""
     cmd = [python, str(driver), "--radius", repr(radius), "--sim-time", repr(sim_time),
            "--tank", *map(repr, TANK_LO + TANK_HI), "--wall-limit",
            repr(max(timeout - 60.0, 1.0))]
     if boundary is not None:
         cmd += ["--set", f"boundaryHandlingMethod={boundary}"]
+    for item in settings:
+        cmd += ["--set", item]
     extra = {"LD_PRELOAD": preload} if preload else {}
     result, err = _run_child(cmd, _env(threads, **extra), timeout, PEER_MARK)
     label = PEER_BOUNDARY_NAMES.get(boundary, "scene default") if boundary is not None \
         else "scene default"
+    suffix = "".join(f", {item}" for item in settings)
     if result is None or "error" in result:
-        return dict(code="SPlisHSPlasH", boundary=label, radius=radius,
+        return dict(code="SPlisHSPlasH", boundary=label + suffix, radius=radius,
                     requested_sim_time=sim_time, stable=False,
                     failed=err or result.get("error", "failed"))
     method = result.get("boundary_method")
     result["boundary"] = PEER_BOUNDARY_NAMES.get(method, f"method {method}")
     if boundary is None:
         result["boundary"] += " (default)"
+    result["boundary"] += suffix
+    result["settings"] = list(settings)
     result["requested_sim_time"] = sim_time
     if err:
         result["failed"] = err
@@ -605,6 +613,8 @@ def reproduce_command(args: argparse.Namespace, peer_python: str | None,
         cmd += ["--peer-preload", args.peer_preload]
     if peer_python is None and not args.pysph_only:
         cmd += ["--no-peer"]
+    for item in args.peer_set if peer_python is not None else []:
+        cmd += ["--peer-set", shlex.quote(item)]
     if args.pysph_python:
         cmd += ["--pysph-python", args.pysph_python]
     if pysph_python is not None:
@@ -717,6 +727,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--peer-preload", default=None, metavar="LIB",
                     help=f"LD_PRELOAD for the peer (default: ${PRELOAD_ENV})")
     ap.add_argument("--no-peer", action="store_true", help="do not run the peer")
+    ap.add_argument("--peer-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a setting of the peer's scene in every peer run (its "
+                         "Configuration keys, e.g. cflFactor=0.6 or DFSPH.maxError=0.05; "
+                         "repeatable; named in the table)")
     ap.add_argument("--pysph-python", default=None, metavar="PATH",
                     help="python of a virtualenv with PySPH: also run its 2D dam break "
                          f"beside sph-gym on the same geometry (default: ${PYSPH_ENV})")
@@ -745,6 +759,11 @@ def run_benchmark(args: argparse.Namespace, log=None) -> dict:
         if log is not None:
             print(msg, file=log, flush=True)
 
+    for item in args.peer_set:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip() or not value.strip():
+            raise BenchError(f"--peer-set {item!r}: expected KEY=VALUE, a key of the peer's "
+                             "scene (e.g. cflFactor=0.6 or DFSPH.maxError=0.05)")
     peer = resolve_peer(args.peer_python, args.no_peer or args.pysph_only)
     preload = args.peer_preload or os.environ.get(PRELOAD_ENV) or None
     if peer is not None and not PEER_DRIVER.is_file():
@@ -783,7 +802,8 @@ def run_benchmark(args: argparse.Namespace, log=None) -> dict:
                 say(f"r = {r:g}: SPlisHSPlasH, boundary "
                     f"{PEER_BOUNDARY_NAMES.get(b, 'scene default')}, {t:g} simulated s ...")
                 busy = cpu_busy()
-                rows.append(run_peer(peer, r, t, b, args.threads, preload, args.timeout))
+                rows.append(run_peer(peer, r, t, b, args.threads, preload, args.timeout,
+                                     settings=tuple(args.peer_set)))
                 rows[-1]["cpu_busy_before"] = busy
         if pysph is not None:
             t = args.pysph_sim_time

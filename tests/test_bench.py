@@ -110,11 +110,35 @@ def test_peer_result_is_parsed(tmp_path):
     assert row["requested_sim_time"] == 0.05
     assert "failed" not in row
 
+    fake.write_text(textwrap.dedent(f"""
+        import json, sys
+        assert sys.argv.count("--set") == 3 and "cflFactor=0.6" in sys.argv
+        assert "DFSPH.maxError=0.05" in sys.argv
+        print("SPLASH_RESULT " + json.dumps({result!r}))
+    """))
+    row = bench.run_peer(sys.executable, 0.025, 0.05, bench.PEER_AKINCI, threads=1,
+                         preload=None, timeout=60, driver=fake,
+                         settings=("cflFactor=0.6", "DFSPH.maxError=0.05"))
+    assert row["boundary"] == "Akinci 2012, cflFactor=0.6, DFSPH.maxError=0.05"
+    assert row["settings"] == ["cflFactor=0.6", "DFSPH.maxError=0.05"]
+
     fake.write_text("import sys; sys.exit(3)\n")
     row = bench.run_peer(sys.executable, 0.025, 0.05, None, threads=1, preload=None,
                          timeout=60, driver=fake)
     assert not row["stable"] and row["failed"].startswith("exit status 3")
     assert bench.outcome(row).startswith("FAILED")
+
+
+def test_peer_settings_are_checked_before_anything_runs(monkeypatch):
+    monkeypatch.delenv(bench.PEER_ENV, raising=False)
+    for bad in ("cflFactor", "=0.6", "cflFactor="):
+        with pytest.raises(bench.BenchError, match="KEY=VALUE"):
+            bench.run_benchmark(bench.build_parser().parse_args(
+                ["--radii", "0.1", "--peer-set", bad, "--skip-compile-time"]))
+    args = bench.build_parser().parse_args(["--radii", "0.0125", "--peer-set", "cflFactor=0.6"])
+    cmd = bench.reproduce_command(args, "/peer/python", None)
+    assert "--peer-set cflFactor=0.6" in cmd
+    assert "--peer-set" not in bench.reproduce_command(args, None, None)
 
 
 def test_pysph_scene_matches_the_pysph_example():
