@@ -397,8 +397,11 @@ def advance_many(sims, until, last, steps):
     """:func:`advance` for several simulations at once, one per thread (each simulation
     runs the serial build of every pass): ``sims`` is a typed list of advance's argument
     tuples, ``until``, ``last`` and ``steps`` have one row per simulation."""
+    # the typed list is indexed with signed integers: prange's own index is unsigned, and
+    # its cast would warn (NumbaTypeSafetyWarning) in every process using the vector env
+    which = np.arange(until.shape[0])
     for e in prange(until.shape[0]):
         (fluid, bnd, bodies, solver, params, grid, work, motion, pos0, gravity,
-         clock) = sims[int(e)]
+         clock) = sims[which[e]]
         steps[e] = ADVANCE_SERIAL(fluid, bnd, bodies, solver, params, grid, work, motion,
                                   pos0, gravity, clock, until[e], last[e])
