@@ -22,7 +22,10 @@ divergence iterations plus the 4 passes every step makes, so that a resolution n
 more iterations does not read as a slower code); peak memory per particle (the peak
 resident memory of the process minus its resident memory before the scene was built,
 per fluid and boundary particle; Linux's /proc/self/status, its peak reset with
-/proc/self/clear_refs before the build).
+/proc/self/clear_refs before the build); page faults per step (minor faults of the
+process over the timed steps, ``getrusage``) and the kernel's share of the CPU time then
+(system over user and system time): a step that allocates large arrays anew pays for
+their fresh pages here (docs/performance.md, optimisation 7).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -69,16 +73,21 @@ def one(n_fluid: int, steps: int, warmup_time: float) -> dict:
         sim.step()
     t_timed = sim.time
     wall, iters = 0.0, 0
+    before = resource.getrusage(resource.RUSAGE_SELF)
     for _ in range(steps):
         t0 = time.perf_counter()
         info = sim.step()
         wall += time.perf_counter() - t0
         iters += info.pressure_iterations + info.divergence_iterations
+    after = resource.getrusage(resource.RUSAGE_SELF)
+    user, system = after.ru_utime - before.ru_utime, after.ru_stime - before.ru_stime
     n = sim.n_fluid
     return dict(n_fluid=n, n_boundary=sim.n_boundary, steps=steps, wall=wall,
                 ns=wall / (steps * n) * 1e9,
                 ns_pass=wall / (steps * n) * 1e9 / (iters / steps + FIXED_PASSES),
                 iterations=iters / steps, t0=t_timed, t1=sim.time,
+                faults=(after.ru_minflt - before.ru_minflt) / steps,
+                kernel_share=system / max(user + system, 1e-9),
                 bytes_per_particle=(_status_bytes("VmHWM") - base) / (n + sim.n_boundary))
 
 
@@ -120,14 +129,16 @@ def main(argv=None) -> None:
           f"({os.cpu_count()} cores)")
     print()
     print("| threads | fluid | boundary | timed over t (s) | iterations / step | "
-          "ns / particle-step | ns / particle-pass | peak memory / particle (B) |")
-    print("|---|---|---|---|---|---|---|---|")
+          "ns / particle-step | ns / particle-pass | peak memory / particle (B) | "
+          "page faults / step | kernel CPU (%) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for t in args.threads:
         for n in args.particles:
             r = rows[t, n]
             print(f"| {t} | {r['n_fluid']} | {r['n_boundary']} | {r['t0']:.3f}-{r['t1']:.3f} | "
                   f"{r['iterations']:.1f} | "
-                  f"{r['ns']:.0f} | {r['ns_pass']:.1f} | {r['bytes_per_particle']:.0f} |")
+                  f"{r['ns']:.0f} | {r['ns_pass']:.1f} | {r['bytes_per_particle']:.0f} | "
+                  f"{r['faults']:.0f} | {100 * r['kernel_share']:.1f} |")
     print()
     for t in args.threads:
         ns = [rows[t, n]["ns"] for n in args.particles]
