@@ -22,7 +22,10 @@ divergence iterations plus the 4 passes every step makes, so that a resolution n
 more iterations does not read as a slower code); peak memory per particle (the peak
 resident memory of the process minus its resident memory before the scene was built,
 per fluid and boundary particle; Linux's /proc/self/status, its peak reset with
-/proc/self/clear_refs before the build); page faults per step (minor faults of the
+/proc/self/clear_refs before the build; at a few thousand particles it reads low, as
+the scene's arrays fit in heap memory the process had already freed); the bytes of the
+arrays the simulation holds per particle (its state, its solver's arrays and its
+neighbour workspaces, counted from the arrays themselves); page faults per step (minor faults of the
 process over the timed steps, ``getrusage``) and the kernel's share of the CPU time then
 (system over user and system time): a step that allocates large arrays anew pays for
 their fresh pages here (docs/performance.md, optimisation 7).
@@ -51,6 +54,25 @@ def _status_bytes(key: str) -> int:
             if line.startswith(key + ":"):
                 return int(line.split()[1]) * 1024
     raise RuntimeError(f"no {key} in /proc/self/status")
+
+
+def held_bytes(obj, seen: set | None = None) -> int:
+    """Bytes of the numpy arrays ``obj`` holds (a Simulation: its state, its solver's
+    arrays, its neighbour workspaces), each array once, views not counted apart from
+    their base."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return obj.nbytes if obj.base is None else held_bytes(obj.base, seen)
+    if isinstance(obj, (tuple, list)):
+        return sum(held_bytes(o, seen) for o in obj)
+    if isinstance(obj, dict):
+        return sum(held_bytes(o, seen) for o in obj.values())
+    if type(obj).__module__.startswith("sph_gym") and hasattr(obj, "__dict__"):
+        return sum(held_bytes(o, seen) for o in vars(obj).values())
+    return 0
 
 
 def _reset_peak() -> None:
@@ -88,7 +110,8 @@ def one(n_fluid: int, steps: int, warmup_time: float) -> dict:
                 iterations=iters / steps, t0=t_timed, t1=sim.time,
                 faults=(after.ru_minflt - before.ru_minflt) / steps,
                 kernel_share=system / max(user + system, 1e-9),
-                bytes_per_particle=(_status_bytes("VmHWM") - base) / (n + sim.n_boundary))
+                bytes_per_particle=(_status_bytes("VmHWM") - base) / (n + sim.n_boundary),
+                held_per_particle=held_bytes(sim) / (n + sim.n_boundary))
 
 
 def main(argv=None) -> None:
@@ -130,14 +153,15 @@ def main(argv=None) -> None:
     print()
     print("| threads | fluid | boundary | timed over t (s) | iterations / step | "
           "ns / particle-step | ns / particle-pass | peak memory / particle (B) | "
-          "page faults / step | kernel CPU (%) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "arrays held / particle (B) | page faults / step | kernel CPU (%) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for t in args.threads:
         for n in args.particles:
             r = rows[t, n]
             print(f"| {t} | {r['n_fluid']} | {r['n_boundary']} | {r['t0']:.3f}-{r['t1']:.3f} | "
                   f"{r['iterations']:.1f} | "
                   f"{r['ns']:.0f} | {r['ns_pass']:.1f} | {r['bytes_per_particle']:.0f} | "
+                  f"{r['held_per_particle']:.0f} | "
                   f"{r['faults']:.0f} | {100 * r['kernel_share']:.1f} |")
     print()
     for t in args.threads:

@@ -295,3 +295,20 @@ def test_scaling_and_roofline_benchmarks_run():
                         "--repeats", "2"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "| neighbour lists" in r.stdout and "machine balance" in r.stdout
+
+
+def test_held_bytes_counts_each_array_once():
+    import numpy as np
+
+    from sph_gym.bench import reference_scene
+    from sph_gym.bench_scaling import held_bytes
+    from sph_gym.simulation import Simulation
+
+    a, b = np.zeros(100), np.zeros((10, 2), dtype=np.int32)
+    assert held_bytes((a, a[:5], {"k": a, "l": [b, b[1:]]})) == a.nbytes + b.nbytes
+    sim = Simulation(reference_scene(0.1))
+    work = sum(x.nbytes for w in sim._work for x in w) - sim._work[1][5].nbytes  # shared
+    held = held_bytes(sim)
+    assert held >= work + sim.x.nbytes + sim.v.nbytes + sim.xb.nbytes
+    sim.step()  # the compiled step's argument tuples hold the same arrays
+    assert held_bytes(sim) == held
