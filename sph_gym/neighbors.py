@@ -198,9 +198,10 @@ def _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted
     pairs of each query from the slots, or by a second traversal if it had more than
     SLOTS neighbours. ``sorted_xs`` (a row per source), ``count`` (``nq + 1``), ``slots``
     (``nq x SLOTS``) and the pair arrays ``idx``, ``w``, ``gw`` are a workspace
-    (:func:`neighbor_work`) kept from step to step: a step that allocates its lists anew pays for
-    the fresh pages. Returns ``(count, idx, w, gw)`` cut to the pairs found, views of the
-    workspace, or new arrays if it holds fewer pairs than were found (``count[nq]``)."""
+    (:func:`neighbor_work`) kept from step to step: a step that allocates its lists anew
+    pays for the fresh pages. Returns ``(count, idx, w, gw)`` cut to the pairs found:
+    views of the workspace, or new arrays if it holds fewer pairs than were found
+    (``count[nq]``)."""
     sigma = cubic_sigma(h, 2)
     inv_h = 1.0 / h
     nq = xq.shape[0]
