@@ -46,12 +46,21 @@ PASSES = {
     "pressure push (per solver iteration)": (6, 28, 6, 28, 4, 40),
     # non_pressure_acceleration: viscosity per ff pair; friction per fb pair (0 here)
     "viscosity + gravity": (18, 52, 0, 4, 2, 48),
-    # _build (2 traversals of the 3 x 3 block) is counted per candidate, see below
+    # the neighbour lists are counted per candidate, pair and point: see below
 }
-# neighbour build, per candidate (points within the 3 x 3 cells, both traversals):
-# dx, dy, r2 and the compare; per accepted pair: sqrt, W, dW, gw (about 30 flops), stores
-BUILD_FLOPS_CANDIDATE, BUILD_BYTES_CANDIDATE = 6, 16
-BUILD_FLOPS_PAIR, BUILD_BYTES_PAIR = 30, 28 + 8
+# neighbour lists (sph_gym.stepper._neighbors: counting_sort_into, then _build_into), per
+# list. Per candidate (a source point in the 3 x 3 cells of a query, visited once, by the
+# counting traversal): dx, dy, r2 and the compare; its position read, its slot written.
+# Per pair (the writing pass, from the slots): the slot and the position again, r2,
+# sqrt, W, dW (about 30 flops), the source's index read; index, W and grad W written.
+# Per source point (the counting sort and the sorted copy): its cell (about 6 flops) from
+# its position; cell written and read twice, the cell's count read and written twice,
+# its place written; then its place read, its position gathered and written in order.
+# Per query: its position, its count written, the running sum read and written.
+BUILD_FLOPS_CANDIDATE, BUILD_BYTES_CANDIDATE = 6, 16 + 4
+BUILD_FLOPS_PAIR, BUILD_BYTES_PAIR = 30, 4 + 16 + 8 + 4 + 8 + 16
+BUILD_FLOPS_SOURCE, BUILD_BYTES_SOURCE = 6, 16 + 8 + 8 + 16 + 8 + 16 + 8 + 8 + 16 + 16
+BUILD_BYTES_QUERY = 16 + 8 + 16
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -182,8 +191,10 @@ def main(argv=None) -> None:
             args.repeats),
     }
     work = {"neighbour lists (fluid and boundary)": (
-        BUILD_FLOPS_CANDIDATE * 2 * cand + BUILD_FLOPS_PAIR * (nff + nfb),
-        BUILD_BYTES_CANDIDATE * 2 * cand + BUILD_BYTES_PAIR * (nff + nfb))}
+        BUILD_FLOPS_CANDIDATE * cand + BUILD_FLOPS_PAIR * (nff + nfb)
+        + BUILD_FLOPS_SOURCE * (n + sim.n_boundary),
+        BUILD_BYTES_CANDIDATE * cand + BUILD_BYTES_PAIR * (nff + nfb)
+        + BUILD_BYTES_SOURCE * (n + sim.n_boundary) + BUILD_BYTES_QUERY * 2 * n)}
     for name, (fp, bp, fbf, fbb, f1, b1) in PASSES.items():
         work[name] = (fp * nff + fbf * nfb + f1 * n, bp * nff + fbb * nfb + b1 * n)
 
