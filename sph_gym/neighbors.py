@@ -127,7 +127,8 @@ def counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, counts, order):
 
 
 # accepted neighbours remembered per query by the first traversal (int32: 128 bytes per
-# query, the largest transient array of a step); a query with more (none in a 2D fluid at
+# query, scratch that the compiled step's two lists share in their workspaces); a query
+# with more (none in a 2D fluid at
 # h = 2 dx, which has about 13, up to ~20 compressed) is traversed again by the second
 SLOTS = 32
 
