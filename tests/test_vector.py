@@ -95,3 +95,22 @@ def test_vector_env_divergence_ends_that_episode_only():
     assert "runs away" in info["message"][0]
     vec.step(np.zeros((2, 2), np.float32))  # env 0 autoresets, env 1 goes on
     vec.close()
+
+
+def test_vector_env_batch_follows_a_grown_workspace():
+    """A simulation whose neighbour workspace grows gets new argument arrays: the vector
+    env's batch is made again with them, so later steps build their lists in place."""
+    from sph_gym.neighbors import neighbor_work, work_pairs_needed
+
+    vec = gym.make_vec("SphGym/FloatUpright-v0", num_envs=2)
+    vec.reset(seed=0)
+    sim = vec.envs[0].sim
+    sim._work = (sim._work[0], neighbor_work(len(sim.x), len(sim.xb), sim.grid, 0))
+    sim._compiled = None
+    vec.step(np.zeros((2, 2), np.float32))  # this step's boundary pairs do not fit: they grow
+    grown = sim._work[1]
+    assert grown[6].shape[0] > 0
+    vec.step(np.zeros((2, 2), np.float32))
+    assert any(args[6] is sim._work for args in vec._batch_args)
+    assert sim._work[1] is grown and work_pairs_needed(grown) is None
+    vec.close()
