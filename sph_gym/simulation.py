@@ -51,7 +51,7 @@ from .rigid import (
     place_particles,
     reduce_to_bodies,
 )
-from .scene import BOUNDARY_MODELS, Scene
+from .scene import BOUNDARY_MODELS, Scene, SceneError
 from .solvers import SOLVER_CLASSES
 from .stepper import LAST_SIZE, METHOD_DFSPH, METHOD_WCSPH, MOTION_COLUMNS
 from .stepper import advance as compiled_advance
@@ -61,6 +61,8 @@ from .stepper import step as compiled_step
 STATE_VERSION = 1
 METHOD_CODES = {"dfsph": METHOD_DFSPH, "wcsph": METHOD_WCSPH}  # for the compiled step
 
+# a fluid particle this far below rest density has a free surface (_check_free_surface)
+FREE_SURFACE_DEFICIT = 0.05
 PRESSURE_PEAK_DECAY = 0.995  # per step, of the pressure peak the time step follows
 # Explicit viscosity is stable for dt <= 2 / |lambda_max| of the SPH Laplacian of
 # sph_gym.fluid; on a square lattice at h = 2 dx that is 0.0382 h^2 / nu (Fourier analysis,
@@ -307,6 +309,38 @@ class Simulation:
         if s.tank is not None and not s.solids:
             self._tank_particles_box = (np.asarray(s.tank.lo, float) - offset,
                                         np.asarray(s.tank.hi, float) + offset)
+        if s.solver.method == "dfsph":
+            self._check_free_surface()
+
+    def _check_free_surface(self) -> None:
+        """DFSPH needs fluid that can expand: refuse a scene whose fluid has no free
+        surface (a closed tank filled to the lid), before any step. Such a fluid cannot
+        lower its mean density, so where that mean lies above the solver's tolerance (the
+        lattice it starts on already sums to 1.0009 of rest density) no pressure can meet
+        the tolerance; the solve then raises the pressure every iteration, the pressure
+        CFL shortens the steps, the increments grow as 1 / dt^2, and the fluid blows up
+        within a tenth of a second. A free surface is a particle at least
+        FREE_SURFACE_DEFICIT below rest density (at a surface a particle lacks the
+        neighbours of its missing half, some 20 % or more)."""
+        n = self.n_fluid
+        if n == 0:
+            return
+        ff = find_neighbors(self.x, self.x, self.grid, self.h)
+        fb = find_neighbors(self.x, self.xb, self.grid, self.hb)
+        rho_hat = np.empty(n)
+        density_and_factor(ff.start, ff.w, ff.gw, fb.start, fb.idx, fb.w, fb.gw, self.V,
+                           self.Vb, self.mirror, rho_hat, np.empty(n),
+                           np.empty(n, dtype=np.int64))
+        least = float(np.min(rho_hat))
+        if least >= 1.0 - FREE_SURFACE_DEFICIT:
+            raise SceneError(
+                f"the fluid fills its walls with no free surface (every one of its {n} "
+                f"particles starts within {FREE_SURFACE_DEFICIT:.0%} of rest density, the "
+                f"least at {least:.4f}): solver.method 'dfsph' holds fluid at rest density, "
+                "and fluid that cannot expand cannot be held there, so its pressure grows "
+                "without bound. Leave room for a free surface (at least one spacing below "
+                "the lid: fluid_block hi), open the tank's top (tank.closed_top = false), "
+                "or use solver.method = 'wcsph', which lets it compress")
 
     def _keep_out_params(self, depth: float) -> tuple:
         """The ``keep`` tuple of coupling.keep_fluid_out: fluid particles are held

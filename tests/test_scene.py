@@ -600,6 +600,30 @@ def test_solid_covering_all_fluid_is_an_error():
         Simulation(scene)
 
 
+def _full_tank(method: str, top: float = 1.0, body: bool = False) -> Scene:
+    bodies = [Body(parts=[Box(center=(0.5, 0.5), size=(0.2, 0.2))], density=500.0)] \
+        if body else []
+    return Scene(spacing=0.1, tank=Tank(lo=(0, 0), hi=(1, 1)),
+                 blocks=[FluidBlock(lo=(0, 0), hi=(1, top))], bodies=bodies,
+                 solver=Solver(method=method))
+
+
+@pytest.mark.parametrize("body", [False, True])
+def test_dfsph_refuses_fluid_with_no_free_surface(body):
+    """A closed tank filled to the lid (around a body too): DFSPH cannot hold fluid that
+    cannot expand at rest density; run anyway, it blew up within 0.1 s (step 38 at
+    dx = 0.05 m). The scene is refused with what to change, before any step."""
+    with pytest.raises(SceneError, match="no free surface") as err:
+        Simulation(_full_tank("dfsph", body=body))
+    for advice in ("closed_top", "wcsph", "fluid_block hi"):
+        assert advice in str(err.value)
+
+
+def test_fluid_with_a_free_surface_or_wcsph_fills_a_closed_tank():
+    Simulation(_full_tank("dfsph", top=0.9)).step()  # one row of air below the lid
+    Simulation(_full_tank("wcsph")).step()  # WCSPH compresses it
+
+
 def test_solver_defaults_apply_within_the_block_only():
     from sph_gym.scene import solver_defaults
 
