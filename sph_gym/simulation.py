@@ -254,6 +254,14 @@ class Simulation:
 
         lo, hi = s.domain
         self.domain = (lo, hi)
+        # what fluid and bodies must stay in: the domain, but above an open tank whose
+        # domain is derived they may rise without limit (a splash, which gravity brings
+        # back; a jet up a wall reaches several times the tank's height). Particles above
+        # the grid lie in its top row of cells, which the neighbour search still finds
+        # exactly.
+        self.bounds = (lo, hi)
+        if s.tank is not None and not s.tank.closed_top and s.domain_hi is None:
+            self.bounds = (lo, np.array([hi[0], np.inf]))
         self.grid = Grid.covering(lo - self.h, hi + self.h, self.h)
         self.keep_out = self._keep_out_params(offset)
         # contacts: two solids' true surfaces touch when their sampled surfaces are
@@ -728,7 +736,7 @@ class Simulation:
         else:
             (lox, loy), (hix, hiy) = self._tank_particles_box
             box = (1.0, float(lox), float(loy), float(hix), float(hiy))
-        lo, hi = self.domain
+        lo, hi = self.bounds
         cg = self._contact_grid
         params = (ts, float(self.V), float(self.mass), float(self.mirror), float(self.rho0),
                   float(self.h), nu, float(self._friction_nu()), bool(sv.divergence_solver),
@@ -899,9 +907,9 @@ class Simulation:
         return infos
 
     def _check(self) -> float:
-        """Raise SimulationError on a NaN, a particle out of the domain or a runaway speed;
-        otherwise return the largest fluid speed at the end of the step."""
-        lo, hi = self.domain
+        """Raise SimulationError on a NaN, a particle out of the domain (``bounds``) or a
+        runaway speed; otherwise return the largest fluid speed at the end of the step."""
+        lo, hi = self.bounds
         i, cause, top = first_bad_particle(self.x, self.v, lo[0], lo[1], hi[0], hi[1],
                                            self.runaway_speed**2)
         where = f"step {self.step_count} (t = {self.time:.6g} s)"
@@ -914,8 +922,15 @@ class Simulation:
             msg = f"{where}: fluid particle {i} has a NaN or infinite position or velocity"
         elif cause == 2:
             msg = (f"{where}: fluid particle {i} left the domain {lo.tolist()}..{hi.tolist()} "
-                   f"at {pos}, speed {np.hypot(*self.v[i]):.3g} m/s; fluid leaking through a "
-                   "wall or a blow-up: try a smaller solver.dt_max or cfl")
+                   f"at {pos}, speed {np.hypot(*self.v[i]):.3g} m/s; ")
+            if math.isinf(hi[1]):  # an open tank: above it, fluid may rise without limit
+                msg += ("it splashed out over the open tank's walls, or the run blew up: "
+                        "enlarge the domain (domain lo and hi) to follow splashes, close the "
+                        "tank's top (tank.closed_top = true), or try a smaller solver.dt_max "
+                        "or cfl")
+            else:
+                msg += ("fluid leaking through a wall or a blow-up: try a smaller "
+                        "solver.dt_max or cfl")
         else:
             msg = (f"{where}: fluid particle {i} at {pos} runs away at "
                    f"{np.hypot(*self.v[i]):.3g} m/s (limit {self.runaway_speed:.3g} m/s); "
@@ -924,8 +939,8 @@ class Simulation:
 
     def _check_bodies(self, where: str) -> None:
         """Raise SimulationError on a body with a NaN state, a runaway speed or spin (the
-        speed of its farthest point), or its centre out of the domain."""
-        lo, hi = self.domain
+        speed of its farthest point), or its centre out of the domain (``bounds``)."""
+        lo, hi = self.bounds
         for b in range(self.n_bodies):
             name = f"body {b}" + (f" ({self.bodies[b].name})" if self.bodies[b].name else "")
             state = (*self.body_pos[b], self.body_angle[b], *self.body_vel[b], self.body_omega[b])

@@ -24,6 +24,7 @@ from sph_gym import (
     Scene,
     SceneError,
     Simulation,
+    SimulationError,
     Solid,
     Solver,
     Tank,
@@ -622,6 +623,38 @@ def test_dfsph_refuses_fluid_with_no_free_surface(body):
 def test_fluid_with_a_free_surface_or_wcsph_fills_a_closed_tank():
     Simulation(_full_tank("dfsph", top=0.9)).step()  # one row of air below the lid
     Simulation(_full_tank("wcsph")).step()  # WCSPH compresses it
+
+
+def _fountain(**domain) -> Scene:
+    """An open tank whose water is thrown straight up at 5 m/s: it rises some 1.4 m, almost
+    five times the tank's height, and falls back in."""
+    return Scene(spacing=0.05, tank=Tank(lo=(0, 0), hi=(1, 0.3), closed_top=False),
+                 blocks=[FluidBlock(lo=(0.3, 0.0), hi=(0.7, 0.2), velocity=(0.0, 5.0))],
+                 **domain)
+
+
+def test_splashes_rise_without_limit_above_an_open_tank():
+    sim = Simulation(_fountain())
+    top = sim.domain[1][1]
+    highest = 0.0
+    while sim.time < 1.0:  # up and back down (at 1.0 s all 32 particles are in the tank)
+        sim.step()
+        highest = max(highest, float(sim.positions[:, 1].max()))
+    assert highest > top + 0.5, (highest, top)  # well above the derived domain
+    assert sim.positions[:, 1].max() < 0.5  # and back in the tank
+
+
+def test_a_given_domain_still_bounds_an_open_tank():
+    sim = Simulation(_fountain(domain_lo=(-0.5, -0.5), domain_hi=(1.5, 0.8)))
+    with pytest.raises(SimulationError, match="left the domain"):
+        sim.run(until=1.0)
+
+
+def test_fluid_splashed_out_of_an_open_tank_says_so():
+    scene = _fountain()
+    scene.blocks[0].velocity = (4.0, 5.0)  # thrown up and over the right wall
+    with pytest.raises(SimulationError, match="splashed out over the open tank"):
+        Simulation(scene).run(until=2.0)
 
 
 def test_solver_defaults_apply_within_the_block_only():
