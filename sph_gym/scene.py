@@ -29,7 +29,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
     import tomli as tomllib
 
-from .shapes import SHAPES, Box, Circle, Polygon
+from .shapes import SHAPES, Box, Circle, Polygon, outline_points, overlap
 
 SOLVERS = ("dfsph", "wcsph")
 # The boundary models (Solver.boundary_pressure): the boundary pressure force on fluid
@@ -43,6 +43,9 @@ BOUNDARY_MODELS = {
     "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0},
 }
 COLOR_BY = ("speed", "pressure", "density")
+# how deep (in spacings) a dynamic body may start inside a wall or another solid: sampled
+# outlines that only touch read a little inside each other
+OVERLAP_TOLERANCE = 0.25
 
 
 class SceneError(ValueError):
@@ -390,6 +393,7 @@ class Scene:
             raise SceneError("the scene has no walls: add a [tank] or [[solid]] entries")
         for i, b in enumerate(self.bodies):
             b.validate(f"body[{i}]")
+        self._check_bodies_start_free()
         lo, hi = self.domain
         if not np.all(hi > lo):
             raise SceneError(f"domain_hi {hi.tolist()} must be above and right of domain_lo "
@@ -414,6 +418,38 @@ class Scene:
             raise SceneError(f"the scene would make about {int(n_est)} fluid particles (limit "
                              f"5,000,000): increase spacing")
         return self
+
+    def _check_bodies_start_free(self) -> None:
+        """A dynamic body must start inside the tank and clear of the static solids and of
+        the other bodies (touching is fine): one that starts through a wall or inside
+        another solid is thrown out by the contacts and the boundary's pressure at once (a
+        box placed 0.08 m through a tank's wall spun one and a half turns)."""
+        tol = OVERLAP_TOLERANCE * self.spacing
+        step = 0.25 * self.spacing
+        for i, body in enumerate(self.bodies):
+            if body.kind != "dynamic":
+                continue
+            if self.tank is not None:
+                pts = np.concatenate([outline_points(p, step) for p in body.parts])
+                lo, hi = np.asarray(self.tank.lo), np.asarray(self.tank.hi)
+                out = np.maximum(lo - pts, pts - hi)
+                if not self.tank.closed_top:
+                    out[:, 1] = lo[1] - pts[:, 1]  # an open tank has no top
+                depth = float(np.max(out))
+                if depth > tol:
+                    raise SceneError(
+                        f"body[{i}] sticks out of the tank [{list(self.tank.lo)}, "
+                        f"{list(self.tank.hi)}] by {depth:.3g} m: a dynamic body must start "
+                        "inside the tank's walls")
+            others = [(f"solid[{j}]", [solid.shape]) for j, solid in enumerate(self.solids)]
+            others += [(f"body[{j}]", other.parts) for j, other in enumerate(self.bodies)
+                       if j != i and (other.kind != "dynamic" or j > i)]
+            for name, parts in others:
+                depth = overlap(body.parts, parts, step)
+                if depth > tol:
+                    raise SceneError(
+                        f"body[{i}] overlaps {name} by {depth:.3g} m at the start: a dynamic "
+                        "body must start clear of the other solids (touching is fine)")
 
     def to_dict(self) -> dict[str, Any]:
         """The scene as nested dicts of plain values, readable by :meth:`from_dict`

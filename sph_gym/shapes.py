@@ -167,6 +167,34 @@ def _distance_to_polyline(pts: np.ndarray, v: np.ndarray) -> np.ndarray:
 SHAPES = {"box": Box, "circle": Circle, "polygon": Polygon}
 
 
+def outline_points(shape, step: float) -> np.ndarray:
+    """Points along a shape's outline, at most ``step`` apart (its vertices included)."""
+    return sample_polyline(shape.outline(), step, closed=True)
+
+
+def depth_inside(shape, points) -> np.ndarray:
+    """How far each point lies inside ``shape``: the distance to its outline for a point
+    inside, 0 for a point outside."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if isinstance(shape, Circle):
+        return np.maximum(shape.radius - np.hypot(*(pts - shape.center).T), 0.0)
+    v = shape.vertices() if isinstance(shape, Box) else shape.vertices
+    return np.where(_point_in_polygon(pts, v), _distance_to_polyline(pts, v), 0.0)
+
+
+def overlap(a_parts, b_parts, step: float) -> float:
+    """How deep two sets of shapes (a body's parts, a solid) reach into each other: the
+    largest depth of a point of either's outlines inside the other (0 if they are apart or
+    only touch; outlines sampled ``step`` apart)."""
+    deepest = 0.0
+    for a, b in ((a_parts, b_parts), (b_parts, a_parts)):
+        for part in a:
+            pts = outline_points(part, step)
+            for other in b:
+                deepest = max(deepest, float(np.max(depth_inside(other, pts))))
+    return deepest
+
+
 def area_below(vertices, level: float) -> float:
     """Area of the part of a closed polygon below the horizontal line y = ``level``
     (Sutherland-Hodgman clip against a half-plane), e.g. a floating body's displaced area."""

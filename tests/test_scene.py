@@ -657,6 +657,36 @@ def test_fluid_splashed_out_of_an_open_tank_says_so():
         Simulation(scene).run(until=2.0)
 
 
+def _with_bodies(*centers, solids=(), closed_top=True) -> Scene:
+    return Scene(spacing=0.03, tank=Tank(lo=(0, 0), hi=(1.2, 1), closed_top=closed_top),
+                 blocks=[FluidBlock(lo=(0, 0), hi=(1.2, 0.3))], solids=list(solids),
+                 bodies=[Body(parts=[Box(center=c, size=(0.2, 0.1))], density=500.0)
+                         for c in centers])
+
+
+@pytest.mark.parametrize("scene, words", [
+    # through the tank's wall (it spun one and a half turns when thrown out), and outside
+    (lambda: _with_bodies((0.02, 0.5)), "body[0] sticks out of the tank"),
+    (lambda: _with_bodies((1.5, 0.5)), "body[0] sticks out of the tank"),
+    (lambda: _with_bodies((0.6, 0.98)), "body[0] sticks out of the tank"),  # the lid
+    (lambda: _with_bodies((0.6, 0.5), (0.65, 0.52)), "body[0] overlaps body[1]"),
+    (lambda: _with_bodies((0.6, 0.5), solids=[Solid(Circle(center=(0.65, 0.5), radius=0.05))]),
+     "body[0] overlaps solid[0]"),
+    (lambda: _with_bodies((0.6, 0.5), solids=[Solid(Circle(center=(0.6, 0.5), radius=0.02))]),
+     "body[0] overlaps solid[0]"),  # a solid wholly inside the body
+])
+def test_a_dynamic_body_must_start_clear_of_walls_and_solids(scene, words):
+    with pytest.raises(SceneError, match=re.escape(words)):
+        scene().validate()
+
+
+def test_bodies_may_start_touching():
+    _with_bodies((0.1, 0.5)).validate()  # its left face on the tank's wall
+    _with_bodies((0.6, 0.05)).validate()  # on the floor
+    _with_bodies((0.6, 0.5), (0.6, 0.6)).validate()  # stacked
+    _with_bodies((0.6, 1.5), closed_top=False).validate()  # above an open tank
+
+
 def test_solver_defaults_apply_within_the_block_only():
     from sph_gym.scene import solver_defaults
 
