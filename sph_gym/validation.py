@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from .boundary import boundary_volumes, sample_polyline, straight_wall_volume
-from .scene import Fluid, FluidBlock, Scene, SceneError, Solver, Tank, solver_defaults
+from .scene import Fluid, FluidBlock, Scene, SceneError, Solid, Solver, Tank, solver_defaults
+from .shapes import Box
 from .simulation import Simulation, SimulationError
 
 # ---- tolerances (from the validation issue; never loosen them to make a check pass) ------
@@ -45,6 +46,8 @@ FRONT_TOL = 0.10  # max relative error of the surge front Z at the experimental 
 WAVE_PERIOD_TOL = 0.02  # standing wave: period against linear theory
 VORTEX_KEEP_TOL = 0.5  # cell vortex: least amplitude over the viscous decay's, over 1 s
 VORTEX_SAMPLE = 0.05  # s, cell vortex: time between samples of the cell's amplitude
+SLOT_CONTRACTION = math.pi / (math.pi + 2.0)  # a jet from a slot in a wall (Kirchhoff)
+DISCHARGE_TOL = 0.05  # torricelli: discharge coefficient against SLOT_CONTRACTION, relative
 WALL_VOLUME_TOL = 1e-12  # relative, interior particles of a straight wall
 WALL_DENSITY_TOL = 5e-3  # |rho/rho0 - 1| of the first fluid row next to a wall
 AVERAGE_WINDOW = 0.2  # hydrostatic: also report the pressure averaged over this end fraction
@@ -82,6 +85,7 @@ QUICK = {
     "standing_wave": dict(spacing=0.02),
     "cell_vortex": dict(spacing=0.02),
     "wall_volume": dict(spacing=0.025),
+    "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.005,
                                              settle_time=3.0)
@@ -98,6 +102,7 @@ FULL = {
     "standing_wave": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "cell_vortex": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "wall_volume": dict(spacing=0.0125),
+    "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
                                              settle_time=4.0)
        for shape in ("box", "circle") for ratio in (0.3, 0.7)},
@@ -797,6 +802,159 @@ def plot_standing_wave(res: StandingWaveResult, path: Path) -> None:
     plt.close(fig)
 
 
+# ============================================================================= torricelli
+@dataclass
+class TorricelliResult:
+    """Figures of :func:`torricelli` (NaN where the run diverged: see ``error``)."""
+
+    spacing: float
+    orifice: float  # D, m
+    depth: float  # H0, initial water depth above the orifice, m
+    width: float  # B, the vessel's inner width, m
+    viscosity: float
+    n_fluid: int
+    t_end: float
+    t_from: float  # the discharge is measured from this time on
+    steps: int = 0
+    wall_seconds: float = 0.0
+    discharge: float = math.nan  # Cd, mean over the windows
+    discharge_spread: float = math.nan  # largest |Cd of a window - mean|
+    jet_ratio: float = math.nan
+    error: str | None = None
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s
+    head: np.ndarray = field(default_factory=lambda: np.zeros(0))  # h over the orifice, m
+    jet_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))  # m/s
+    window_time: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, middles
+    window_cd: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    name = "torricelli"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None
+        rel = abs(self.discharge / SLOT_CONTRACTION - 1.0)
+        return [
+            Measure(f"discharge coefficient Q / (D sqrt(2 g h)), t >= {self.t_from:g} s",
+                    self.discharge, f"pi / (pi + 2) = {SLOT_CONTRACTION:.4f} (Kirchhoff)",
+                    f"within {100 * DISCHARGE_TOL:g} %", ok and rel < DISCHARGE_TOL),
+            Measure("discharge coefficient, largest departure of a 0.1 s window",
+                    self.discharge_spread, "", "reported", None),
+            Measure("jet speed just below the orifice / sqrt(2 g h)", self.jet_ratio,
+                    "1 at the vena contracta", "reported", None),
+        ]
+
+
+def torricelli(spacing: float = 0.02, orifice: float = 0.1, depth: float = 0.8,
+               width: float = 1.0, viscosity: float | None = 1e-3, t_end: float = 1.0,
+               t_from: float = 0.3, sample: float = 0.01,
+               window: float = 0.1) -> TorricelliResult:
+    """Draining through a slot: a vessel ``width`` wide, made of static boxes (walls and a
+    floor two spacings thick, with a slot of width ``orifice`` in the floor's middle),
+    stands in an open tank that catches the jet, and starts filled ``depth`` above the
+    floor's underside. By Torricelli the jet leaves at ``sqrt(2 g h)`` (``h`` the head of
+    the free surface over the orifice), and by free-streamline theory (Kirchhoff 1869) a
+    jet from a slot in a wall contracts to ``pi / (pi + 2) = 0.611`` of the slot's width
+    (0.612 for a slot a tenth of the vessel's width, von Mises 1917). So the discharge
+    per unit depth is ``Q = Cd D sqrt(2 g h)`` with ``Cd = 0.611``: the check measures
+    the contraction and Torricelli's speed together, from the flow rate alone.
+
+    Every ``sample`` s the free surface is taken from the vessel's fluid volume (n dx^2 /
+    width over the floor). ``Q = -width dh/dt`` comes from a straight fit of the level
+    over each ``window`` s from ``t_from`` (after the jet has formed) to ``t_end``, and
+    each window's Cd from it and the window's mean head; the judged figure is the mean of
+    the windows' Cd. Also reported: the mean downward speed of the fluid within the
+    slot's width and one slot width below it, over ``sqrt(2 g h)`` at the middle of that
+    band (a mix of the accelerating flow at the exit and the contracted jet).
+
+    The theory is inviscid; the check runs at ``viscosity`` 1e-3 m^2/s (a Reynolds number
+    v D / nu of about 370; ``None``: the fluid's default, 0.01, about 37, where a real
+    orifice's Cd also lies above the inviscid value)."""
+    dx = float(spacing)
+    D, H, B = float(orifice), float(depth), float(width)
+    wall = 2.0 * dx  # thickness of the vessel's walls and floor
+    floor_y = 0.5 * H  # the floor's underside: the orifice's exit
+    x0 = wall  # the vessel's inner left side
+    mid = x0 + 0.5 * B
+    plate = 0.5 * (B - D) + wall  # each half of the floor, from the outer side to the slot
+    top = floor_y + wall + 1.25 * H
+    solids = [Solid(Box(center=(0.5 * plate, floor_y + 0.5 * wall), size=(plate, wall))),
+              Solid(Box(center=(x0 + B + wall - 0.5 * plate, floor_y + 0.5 * wall),
+                        size=(plate, wall))),
+              Solid(Box(center=(0.5 * wall, 0.5 * (floor_y + top)), size=(wall, top - floor_y))),
+              Solid(Box(center=(x0 + B + 0.5 * wall, 0.5 * (floor_y + top)),
+                        size=(wall, top - floor_y)))]
+    fluid = Fluid() if viscosity is None else Fluid(viscosity=viscosity)
+    scene = Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(B + 2.0 * wall, top),
+                                        closed_top=False),
+                  fluid=fluid, solids=solids,
+                  blocks=[FluidBlock(lo=(x0, floor_y + wall), hi=(x0 + B, floor_y + H))])
+    g = _g(scene)
+    sim = Simulation(scene)
+    res = TorricelliResult(spacing=dx, orifice=D, depth=H, width=B,
+                           viscosity=scene.fluid.viscosity, n_fluid=sim.n_fluid,
+                           t_end=t_end, t_from=t_from)
+    times, heads, speeds = [], [], []
+
+    def record(s: Simulation, info) -> None:
+        if s.time + 1e-12 < sample * (len(times) + 1):
+            return
+        x, v = s.positions, s.velocities
+        inside = (x[:, 0] > x0) & (x[:, 0] < x0 + B) & (x[:, 1] > floor_y + wall)
+        level = floor_y + wall + np.count_nonzero(inside) * dx * dx / B
+        jet = (np.abs(x[:, 0] - mid) < 0.5 * D) & (x[:, 1] < floor_y) & (x[:, 1] > floor_y - D)
+        times.append(s.time)
+        heads.append(level - floor_y)
+        speeds.append(float(-np.mean(v[jet, 1])) if np.any(jet) else math.nan)
+
+    run_checked(sim, t_end, record, res)
+    res.time, res.head, res.jet_speed = np.array(times), np.array(heads), np.array(speeds)
+    if res.error is not None:
+        return res
+    mids, cds = [], []
+    for start in np.arange(t_from, t_end - 0.5 * window, window):
+        w = (res.time >= start) & (res.time < start + window)
+        if np.count_nonzero(w) < 3:
+            continue
+        slope = np.polyfit(res.time[w], res.head[w], 1)[0]
+        mids.append(start + 0.5 * window)
+        cds.append(-B * slope / (D * math.sqrt(2.0 * g * float(np.mean(res.head[w])))))
+    res.window_time, res.window_cd = np.array(mids), np.array(cds)
+    late = res.time >= t_from
+    ratio = res.jet_speed[late] / np.sqrt(2.0 * g * (res.head[late] + 0.5 * D))
+    if len(cds) and np.all(np.isfinite(ratio)):
+        res.discharge = float(np.mean(cds))
+        res.discharge_spread = float(np.max(np.abs(res.window_cd - res.discharge)))
+        res.jet_ratio = float(np.mean(ratio))
+    else:
+        res.error = "no jet below the orifice, or too few samples to fit the level"
+    return res
+
+
+def plot_torricelli(res: TorricelliResult, path: Path) -> None:
+    """The discharge coefficient of each window against time, with Kirchhoff's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    if len(res.window_time):
+        ax.plot(res.window_time, res.window_cd, "o-", color="C0", ms=4,
+                label=f"sph_gym, D/dx = {res.orifice / res.spacing:g}")
+    ax.axhline(SLOT_CONTRACTION, color="k", ls="--", lw=1,
+               label=r"Kirchhoff $\pi / (\pi + 2)$")
+    for sign in (-1, 1):
+        ax.axhline(SLOT_CONTRACTION * (1 + sign * DISCHARGE_TOL), color="0.6", ls=":", lw=0.8)
+    ax.set_ylim(0.5, 0.72)
+    ax.set_xlabel("t (s), middle of each window")
+    ax.set_ylabel(r"$C_d = Q / (D \sqrt{2 g h})$")
+    ax.set_title(f"Draining through a slot: Cd = {res.discharge:.4f}"
+                 + (" (diverged)" if res.error else ""), fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 # ============================================================================ wall volume
 @dataclass
 class WallVolumeResult:
@@ -934,6 +1092,8 @@ CHECKS = {
                     "Cell vortex, a steady flow that only viscosity may decay"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
+    "torricelli": (torricelli, plot_torricelli,
+                   "Draining through a slot (Torricelli, Kirchhoff's contraction)"),
     **{f"archimedes_{shape}_{ratio:g}": (
         _coupling("archimedes"), _coupling("plot_archimedes"),
         f"Archimedes, floating {shape}, density ratio {ratio:g}")
@@ -983,6 +1143,16 @@ def _describe(name: str, res) -> str:
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Amplitude: the "
                 f"velocity field projected on the cell, every {VORTEX_SAMPLE:g} s for "
                 f"{res.duration:g} s.")
+    if name == "torricelli":
+        return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "
+                f"{res.viscosity:g} m^2/s: a vessel {res.width:g} m wide, filled "
+                f"{res.depth:g} m deep over its floor's underside, drains through a slot "
+                f"{res.orifice:g} m wide ({res.orifice / res.spacing:g} particles across) in "
+                "its floor (two spacings thick) into the open tank it stands in; "
+                f"{res.t_end:g} s in {res.steps} steps ({res.wall_seconds:.1f} s wall). The "
+                "free surface from the vessel's fluid volume every 0.01 s; the flow rate "
+                "from a straight fit of it over each 0.1 s from "
+                f"{res.t_from:g} s on; Cd = Q / (D sqrt(2 g h)) per window, and their mean.")
     if name.startswith("archimedes"):
         size = f"side {res.size:g} m" if res.shape == "box" else f"diameter {res.size:g} m"
         return (f"DFSPH, a {res.shape} of {size} ({res.size / res.spacing:g} particles across, "

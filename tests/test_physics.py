@@ -26,14 +26,17 @@ from sph_gym.boundary import (
 from sph_gym.kernels import kernel_grad, kernel_w
 from sph_gym.neighbors import Grid, bin_points, brute_force_neighbors, find_neighbors
 from sph_gym.validation import (
+    DISCHARGE_TOL,
     FULL,
     QUICK,
+    SLOT_CONTRACTION,
     VORTEX_KEEP_TOL,
     WAVE_PERIOD_TOL,
     cell_vortex,
     dam_break,
     hydrostatic,
     standing_wave,
+    torricelli,
     wall_volume,
 )
 
@@ -619,6 +622,24 @@ def test_hydrostatic_full_resolution(name):
     assert res.escaped == 0
     if res.method == "dfsph":
         assert res.max_speed < REST_FRACTION * math.sqrt(2 * G * res.depth)
+
+
+def _check_torricelli(res):
+    _no_error(res)
+    assert abs(res.discharge / SLOT_CONTRACTION - 1.0) < DISCHARGE_TOL, res.discharge
+    assert res.jet_ratio > 0.75, res.jet_ratio  # a jet, falling at about Torricelli's speed
+
+
+def test_draining_slot_discharge_matches_torricelli_and_kirchhoff():
+    """Water drains through a slot in a vessel's floor at Q = Cd D sqrt(2 g h), Cd the
+    contraction pi / (pi + 2) = 0.611 of a free jet from a slot (measured: 0.596 at the
+    quick D/dx = 5, 0.621 at 10, 0.626 at the full 20)."""
+    _check_torricelli(torricelli(**QUICK["torricelli"]))
+
+
+@pytest.mark.slow
+def test_draining_slot_full_resolution():
+    _check_torricelli(torricelli(**FULL["torricelli"]))
 
 
 @pytest.mark.slow
