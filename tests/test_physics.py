@@ -197,6 +197,17 @@ def test_neighbors_lattice_with_pairs_exactly_at_h():
     _check_neighbors(x, x, h, (0.0, 0.0), (1.0, 1.0))
 
 
+def test_neighbors_of_points_above_the_grid():
+    """Splashes above an open tank may leave the grid through its top (its top row of
+    cells then holds them): the neighbour sets are still exact, above, across and below
+    the grid's top."""
+    rng = np.random.default_rng(6)
+    inside = rng.uniform(0.0, 1.0, (300, 2))
+    above = np.stack([rng.uniform(0.0, 1.0, 200), rng.uniform(0.95, 1.6, 200)], axis=1)
+    x = np.concatenate([inside, above])
+    _check_neighbors(x, x, 0.1, (0.0, 0.0), (1.0, 1.0))
+
+
 def test_neighbors_points_on_cell_borders_and_domain_edges():
     h = 0.1
     lo, hi = np.array([-0.3, 0.2]), np.array([0.7, 1.0])
