@@ -227,9 +227,15 @@ class Simulation:
         self._place_bodies(0.0)
 
         # fluid particles; none inside a solid or closer than half a spacing to it
+        # where blocks overlap, the first fills the overlap: a later block's particles
+        # inside an earlier block are left out (two lattices offset from each other there
+        # made twice the density, which blew up within two steps)
         xs, vs = [], []
-        for b in s.blocks:
+        for k, b in enumerate(s.blocks):
             p = lattice(b.lo, b.hi, dx)
+            for earlier in s.blocks[:k]:
+                lo_e, hi_e = np.asarray(earlier.lo), np.asarray(earlier.hi)
+                p = p[~np.all((p > lo_e + 1e-9 * dx) & (p < hi_e - 1e-9 * dx), axis=1)]
             xs.append(p)
             vs.append(np.tile(np.asarray(b.velocity, float), (len(p), 1)))
         x = np.concatenate(xs)

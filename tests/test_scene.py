@@ -536,6 +536,23 @@ def test_gravity_ramp():
     assert Scene.from_dict(small()).gravity_at(0.0) == (0.0, -9.81)
 
 
+def test_overlapping_blocks_fill_the_overlap_once():
+    """Two blocks whose lattices are offset from each other: the first fills the overlap.
+    Both lattices there made twice the density, and the run blew up at step 2."""
+    dx = 0.02
+    first, second = FluidBlock(lo=(0, 0), hi=(0.5, 0.5)), FluidBlock(lo=(0.31, 0.013),
+                                                                     hi=(0.8, 0.4))
+    sim = Simulation(Scene(spacing=dx, tank=Tank(lo=(0, 0), hi=(1, 1)),
+                           blocks=[first, second]))
+    x = sim.positions
+    gaps = np.hypot(*(x[:, None, :] - x[None, :, :]).transpose(2, 0, 1))
+    np.fill_diagonal(gaps, np.inf)
+    assert gaps.min() > 0.6 * dx  # at the seam; none doubled
+    area = 0.5 * 0.5 + (0.8 - 0.5) * (0.4 - 0.013)  # the union
+    assert abs(sim.n_fluid * dx * dx / area - 1.0) < 0.03, sim.n_fluid
+    sim.run(until=0.3)  # and it runs
+
+
 def test_fluid_inside_bodies_is_removed():
     dx = 0.05
     bodies = [
