@@ -188,6 +188,12 @@ class CarryCupEnv(SphEnv, EzPickle):
             raise ValueError(f"spacing {self.spacing} m is too coarse for a cup "
                              f"{self.cup_inner_size[0]} m wide filled {self.fill_height} m: "
                              f"at most half of the smaller")
+        depth = self._scene().boundary_depth  # the boundary layer, inside the cup's outline
+        if self.cup_wall <= 2.0 * depth:
+            raise ValueError(f"cup_wall {self.cup_wall} m is too thin for spacing "
+                             f"{self.spacing} m: a wall must be thicker than twice the "
+                             f"boundary layer's depth ({2.0 * depth:.4g} m here), or a single "
+                             "particle samples each wall and the water runs through it")
         far = self.cup_start_x + self.target_range[1] + self.cup_outer_width / 2
         if far > self.tank_size[0] - self.clearance:
             raise ValueError(f"target_range {list(self.target_range)} reaches x = {far:.3f} m,"

@@ -61,6 +61,9 @@ from .stepper import step as compiled_step
 STATE_VERSION = 1
 METHOD_CODES = {"dfsph": METHOD_DFSPH, "wcsph": METHOD_WCSPH}  # for the compiled step
 
+# a body whose density is below this fraction of the fluid's is light (the hint of a
+# runaway body's error: the strong coupling of such bodies needs shorter steps)
+LIGHT_BODY_RATIO = 0.25
 # a fluid particle this far below rest density has a free surface (_check_free_surface)
 FREE_SURFACE_DEFICIT = 0.05
 PRESSURE_PEAK_DECAY = 0.995  # per step, of the pressure peak the time step follows
@@ -178,6 +181,22 @@ def _grid_tuple(g: Grid) -> tuple:
     return (float(g.lo[0]), float(g.lo[1]), 1.0 / g.cell, int(g.shape[0]), int(g.shape[1]))
 
 
+def _check_thickness(name: str, shape, sample: np.ndarray, spacing: float,
+                     depth: float) -> None:
+    """A solid thinner than twice the boundary layer's depth is sampled by a single
+    particle (its layer lies ``depth`` inside the outline): fine for a small one, but one
+    longer than two spacings would let the fluid through it. Refused, naming it."""
+    if len(sample) != 1:
+        return
+    extent = float(np.max(np.ptp(shape.outline(), axis=0)))
+    if extent > 2.0 * spacing:
+        raise SceneError(
+            f"{name} is too thin for spacing {spacing:g}: a single boundary particle samples "
+            f"it (the boundary layer lies {depth:.3g} m inside a solid's outline), so fluid "
+            f"would pass through its {extent:.3g} m; make it at least {2.0 * depth:.3g} m "
+            "thick, or use a smaller spacing")
+
+
 class Simulation:
     """A 2D SPH simulation of one scene. See the module docstring for the algorithm."""
 
@@ -204,8 +223,9 @@ class Simulation:
             solids_x.append(xt)
             solids_V.append(boundary_volumes(xt, self.hb))
             solids_links.append(tank_links(len(xt), s.tank.closed_top))
-        for solid in s.solids:
+        for k, solid in enumerate(s.solids):
             xs = solid.shape.sample(sampling, offset)  # one closed counter-clockwise contour
+            _check_thickness(f"solid[{k}]", solid.shape, xs, dx, offset)
             solids_x.append(xs)
             solids_V.append(boundary_volumes(xs, self.hb))
             solids_links.append(contour_links(len(xs), closed=len(xs) > 1))
@@ -413,6 +433,10 @@ class Simulation:
         body_of = [np.full(sum(len(x) for x in solids_x), -1, dtype=np.int64)]
         local = [np.zeros((body_of[0].shape[0], 2))]
         for b, body in enumerate(bodies):
+            for j, part in enumerate(body.parts):
+                _check_thickness(f"body[{b}]" + (f".parts[{j}]" if len(body.parts) > 1 else ""),
+                                 part, part.sample(s.boundary_sampling, s.boundary_depth),
+                                 s.spacing, s.boundary_depth)
             area, com, polar = body.mass_properties()
             xk, nxt, prv = body.sample_contours(s.boundary_sampling, s.boundary_depth)
             solids_x.append(xk)
@@ -956,11 +980,17 @@ class Simulation:
             speed = math.hypot(*self.body_vel[b])
             spin = abs(self.body_omega[b]) * self._body_radius[b]
             if speed > self.runaway_speed or spin > self.runaway_speed:
+                ratio = self.body_mass[b] / (self.body_area[b] * self.rho0) \
+                    if self.body_area[b] > 0.0 else math.inf
+                light = (f" (its density is {ratio:.2g} of the fluid's: the coupling of a "
+                         "body much lighter than the fluid needs shorter steps; a box of 0.05 "
+                         "at dx = 0.025 m ran at dt_max = 1e-3)") \
+                    if ratio < LIGHT_BODY_RATIO else ""
                 raise SimulationError(
                     f"{where}: {name} runs away at {speed:.3g} m/s, spinning at "
                     f"{self.body_omega[b]:.3g} rad/s (rim speed {spin:.3g} m/s; limit "
                     f"{self.runaway_speed:.3g} m/s): the coupling is unstable, try a smaller "
-                    "solver.cfl or dt_max")
+                    f"solver.cfl or dt_max{light}")
             if np.any(self.body_pos[b] < lo) or np.any(self.body_pos[b] > hi):
                 raise SimulationError(f"{where}: {name} left the domain {lo.tolist()}.."
                                       f"{hi.tolist()} at {self.body_pos[b].round(4).tolist()}")

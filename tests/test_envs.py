@@ -230,6 +230,9 @@ def test_bad_options_other_envs():
         gym.make("SphGym/CarryCup-v0", max_accel=3.0)
     with pytest.raises(ValueError, match="target_range"):
         gym.make("SphGym/FloatToTarget-v0", target_range=(0.5, 0.3))
+    # a cup wall one particle samples would let the water through
+    with pytest.raises(ValueError, match="cup_wall 0.03 m is too thin for spacing 0.025"):
+        gym.make("SphGym/CarryCup-v0", spacing=0.025)
 
 
 def test_step_before_reset_and_divergence():

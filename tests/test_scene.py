@@ -557,9 +557,11 @@ def test_fluid_inside_bodies_is_removed():
     dx = 0.05
     bodies = [
         Body(parts=[Box(center=(0.3, 0.3), size=(0.2, 0.3), angle=0.4)], density=500.0),
-        Body(parts=[Box(center=(0.7, 0.42), size=(0.3, 0.04)),
-                    Box(center=(0.57, 0.54), size=(0.04, 0.2)),
-                    Box(center=(0.83, 0.54), size=(0.04, 0.2))], mass=2.0),
+        # a cup: walls thicker than twice the boundary layer's depth (1.22 dx), or each
+        # would be one particle and hold no fluid (test_a_solid_thinner_than_...)
+        Body(parts=[Box(center=(0.7, 0.42), size=(0.3, 0.07)),
+                    Box(center=(0.57, 0.54), size=(0.07, 0.2)),
+                    Box(center=(0.83, 0.54), size=(0.07, 0.2))], mass=2.0),
         Body(parts=[Circle(center=(0.3, 0.75), radius=0.1)], kind="static"),
         Body(parts=[Polygon(vertices=[[0.6, 0.75], [0.9, 0.75], [0.75, 0.95]])],
              kind="kinematic", motion=Oscillation(amplitude=(0.02, 0.0))),
@@ -702,6 +704,40 @@ def test_bodies_may_start_touching():
     _with_bodies((0.6, 0.05)).validate()  # on the floor
     _with_bodies((0.6, 0.5), (0.6, 0.6)).validate()  # stacked
     _with_bodies((0.6, 1.5), closed_top=False).validate()  # above an open tank
+
+
+@pytest.mark.parametrize("where", ["solid", "body"])
+def test_a_solid_thinner_than_its_boundary_layer_is_refused(where):
+    """A plank 0.02 m thick at dx = 0.025 m is sampled by one particle (the layer lies
+    0.61 dx inside the outline), and fluid went through the rest of it."""
+    plank = Box(center=(0.5, 0.6), size=(0.3, 0.02), angle=0.2)
+    kw = dict(solids=[Solid(plank)]) if where == "solid" else \
+        dict(bodies=[Body(parts=[plank], density=500.0)])
+    scene = Scene(spacing=0.025, tank=Tank(lo=(0, 0), hi=(1, 1)),
+                  blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))], **kw)
+    with pytest.raises(SceneError, match=rf"{where}\[0\] is too thin for spacing 0.025"):
+        Simulation(scene)
+
+
+def test_small_solids_may_be_one_particle():
+    Simulation(Scene(spacing=0.025, tank=Tank(lo=(0, 0), hi=(1, 1)),
+                     blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))],
+                     solids=[Solid(Circle(center=(0.5, 0.6), radius=0.01))]))
+
+
+@pytest.mark.parametrize("density, hint", [(50.0, True), (500.0, False)])
+def test_a_runaway_light_body_is_told_why(density, hint):
+    """The strong coupling of a body much lighter than the fluid needs shorter steps (a
+    0.1 m box of density 50 ran away at step 2 at the default dt_max, not at 1 ms): the
+    error says so for a light body only."""
+    sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0, 0), hi=(1, 1)),
+                           blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))],
+                           bodies=[Body(parts=[Box(center=(0.5, 0.7), size=(0.1, 0.1))],
+                                        density=density)]))
+    sim.apply_force(0, force=(0.0, 1e9))
+    with pytest.raises(SimulationError, match="runs away") as err:
+        sim.run(until=0.5)
+    assert ("much lighter than the fluid" in str(err.value)) == hint
 
 
 def test_solver_defaults_apply_within_the_block_only():
