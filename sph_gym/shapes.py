@@ -112,7 +112,11 @@ class Polygon:
 
     def sample(self, spacing: float, offset: float) -> np.ndarray:
         inner = offset_polygon(self.vertices, -offset)
-        if polygon_area(inner) <= 0:
+        # thinner than twice the offset: the inner outline has collapsed (its area turned
+        # negative) or, past a sharp corner's mitre, left the polygon (a sliver of a
+        # triangle sampled 51 particles spread over ten times its size, some below the
+        # tank's floor); one particle at the centroid then stands for it
+        if polygon_area(inner) <= 0 or not np.all(_point_in_polygon(inner, self.vertices)):
             c = self.mass_properties()[1]
             return c[None, :]
         return sample_polyline(inner, spacing, closed=True)

@@ -719,6 +719,20 @@ def test_a_solid_thinner_than_its_boundary_layer_is_refused(where):
         Simulation(scene)
 
 
+@pytest.mark.parametrize("vertices", [
+    [[1.466, 0.328], [1.443, 0.271], [1.453, 0.288]],  # a sliver: one particle
+    [[0.0, 0.0], [0.5, 0.0], [0.5, 0.044]],  # a 5 degree wedge
+    [[0.0, 0.0], [0.3, 0.0], [0.3, 0.05], [0.05, 0.05], [0.05, 0.3], [0.0, 0.3]],  # an L
+])
+def test_a_polygon_is_sampled_inside_itself(vertices):
+    """The boundary layer lies inside the outline. A sliver's inner outline, taken past its
+    sharp corners' mitres, once reached ten times the sliver's size (below a tank's floor,
+    under the fluid), and the run blew up at step 1."""
+    shape = Polygon(vertices=vertices)
+    x = shape.sample(0.03, 0.0184)
+    assert np.all(shape.contains(x)), x[~shape.contains(x)]
+
+
 def test_small_solids_may_be_one_particle():
     Simulation(Scene(spacing=0.025, tank=Tank(lo=(0, 0), hi=(1, 1)),
                      blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))],
