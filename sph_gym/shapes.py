@@ -116,10 +116,15 @@ class Polygon:
         # negative) or, past a sharp corner's mitre, left the polygon (a sliver of a
         # triangle sampled 51 particles spread over ten times its size, some below the
         # tank's floor); one particle at the centroid then stands for it
-        if polygon_area(inner) <= 0 or not np.all(_point_in_polygon(inner, self.vertices)):
-            c = self.mass_properties()[1]
-            return c[None, :]
-        return sample_polyline(inner, spacing, closed=True)
+        if polygon_area(inner) > 0 and np.all(_point_in_polygon(inner, self.vertices)):
+            return sample_polyline(inner, spacing, closed=True)
+        # the mitres fail at a sharp corner or a short edge of a polygon that is not thin:
+        # its outline's samples, each moved ``offset`` inward along its edge's normal, where
+        # that leaves them at least half the offset inside
+        shifted = _shifted_outline(self.vertices, spacing, offset)
+        if len(shifted) >= 3:
+            return shifted
+        return self.mass_properties()[1][None, :]
 
     def contains(self, points, margin: float = 0.0) -> np.ndarray:
         pts = np.asarray(points, dtype=np.float64)
@@ -145,6 +150,26 @@ class Polygon:
 
     def outline(self) -> np.ndarray:
         return self.vertices.copy()
+
+
+def _shifted_outline(v: np.ndarray, spacing: float, offset: float) -> np.ndarray:
+    """A counter-clockwise polygon's outline sampled at most ``spacing`` apart, each sample
+    moved ``offset`` inward along its edge's normal; the samples that end up less than
+    ``offset / 2`` inside the polygon (across a thin part) are left out. In outline
+    order."""
+    pts = []
+    for i in range(len(v)):
+        a, b = v[i], v[(i + 1) % len(v)]
+        length = float(np.hypot(*(b - a)))
+        if length == 0.0:
+            continue
+        inward = np.array([a[1] - b[1], b[0] - a[0]]) / length  # left of a -> b
+        n = max(int(math.ceil(length / spacing - 1e-9)), 1)
+        t = np.arange(n)[:, None] / n
+        pts.append(a + t * (b - a) + offset * inward)
+    x = np.concatenate(pts, axis=0)
+    keep = _point_in_polygon(x, v) & (_distance_to_polyline(x, v) >= 0.5 * offset)
+    return x[keep]
 
 
 def _point_in_polygon(pts: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -723,14 +723,20 @@ def test_a_solid_thinner_than_its_boundary_layer_is_refused(where):
     [[1.466, 0.328], [1.443, 0.271], [1.453, 0.288]],  # a sliver: one particle
     [[0.0, 0.0], [0.5, 0.0], [0.5, 0.044]],  # a 5 degree wedge
     [[0.0, 0.0], [0.3, 0.0], [0.3, 0.05], [0.05, 0.05], [0.05, 0.3], [0.0, 0.3]],  # an L
+    # a pentagon 0.11 m across with sharp corners, whose mitred inner outline turned
+    # inside out: it was one particle
+    [[1.0114, 0.2991], [0.9065, 0.3345], [0.9113, 0.3012], [0.9018, 0.3077],
+     [1.0063, 0.2447]],
 ])
 def test_a_polygon_is_sampled_inside_itself(vertices):
     """The boundary layer lies inside the outline. A sliver's inner outline, taken past its
     sharp corners' mitres, once reached ten times the sliver's size (below a tank's floor,
     under the fluid), and the run blew up at step 1."""
     shape = Polygon(vertices=vertices)
-    x = shape.sample(0.03, 0.0184)
+    x = shape.sample(0.02, 0.0123)
     assert np.all(shape.contains(x)), x[~shape.contains(x)]
+    thin = np.ptp(vertices, axis=0).max() < 0.1  # only the sliver is one particle
+    assert (len(x) == 1) == thin, len(x)
 
 
 def test_small_solids_may_be_one_particle():
