@@ -111,16 +111,14 @@ class Polygon:
         self.vertices = v if area > 0 else v[::-1].copy()
 
     def sample(self, spacing: float, offset: float) -> np.ndarray:
-        inner = offset_polygon(self.vertices, -offset)
-        # thinner than twice the offset: the inner outline has collapsed (its area turned
-        # negative) or, past a sharp corner's mitre, left the polygon (a sliver of a
-        # triangle sampled 51 particles spread over ten times its size, some below the
-        # tank's floor); one particle at the centroid then stands for it
+        inner = offset_polygon(self.vertices, -offset)  # mitre joins
         if polygon_area(inner) > 0 and np.all(_point_in_polygon(inner, self.vertices)):
             return sample_polyline(inner, spacing, closed=True)
-        # the mitres fail at a sharp corner or a short edge of a polygon that is not thin:
-        # its outline's samples, each moved ``offset`` inward along its edge's normal, where
-        # that leaves them at least half the offset inside
+        # The mitred outline collapsed (its area turned negative) or, past a sharp corner,
+        # left the polygon: a sliver's reached ten times its size, under the fluid. Then
+        # the outline's samples, each moved ``offset`` inward along its edge's normal,
+        # where that leaves them inside; and for a polygon thinner than twice the offset,
+        # where none is left, one particle at the centroid.
         shifted = _shifted_outline(self.vertices, spacing, offset)
         if len(shifted) >= 3:
             return shifted
