@@ -26,10 +26,8 @@ from sph_gym.boundary import (
 from sph_gym.kernels import kernel_grad, kernel_w
 from sph_gym.neighbors import Grid, bin_points, brute_force_neighbors, find_neighbors
 from sph_gym.validation import (
-    DISCHARGE_TOL,
     FULL,
     QUICK,
-    SLOT_CONTRACTION,
     VORTEX_KEEP_TOL,
     WAVE_PERIOD_TOL,
     cell_vortex,
@@ -636,8 +634,10 @@ def test_hydrostatic_full_resolution(name):
 
 
 def _check_torricelli(res):
+    """Within 5 % of Kirchhoff's pi / (pi + 2), written here again so that editing the
+    module's constants cannot loosen the test."""
     _no_error(res)
-    assert abs(res.discharge / SLOT_CONTRACTION - 1.0) < DISCHARGE_TOL, res.discharge
+    assert abs(res.discharge / (math.pi / (math.pi + 2.0)) - 1.0) < 0.05, res.discharge
     assert res.jet_ratio > 0.75, res.jet_ratio  # a jet, falling at about Torricelli's speed
 
 
