@@ -82,6 +82,74 @@ def coupled_pairs(fb_start, fb_idx, is_dynamic):
 
 
 @njit(cache=True)
+def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos, inv_mass,
+                inv_inertia, alpha):
+    """The DFSPH factor of the fluid next to dynamic bodies, with the bodies' give in it.
+
+    Inside the solves an increment kappa_i moves body b (:func:`push_bodies`), and that
+    lowers the predicted compression of every fluid particle j next to b by
+    dt^2 kappa_i A_ij (mode 0; dt kappa_i A_ij in mode 1), with
+    A_ij = m mirror (B_i . B_j / M_b + T_i T_j / I_b), B_i = sum_k Vb_k gradW_ik and
+    T_i = sum_k r_k x Vb_k gradW_ik over b's particles k. The fluid's own factor
+    alpha_i = 1 / den_i leaves that out. For a body much lighter than the fluid next to
+    it, all those particles' increments push it at once, the Jacobi iteration overshoots
+    by the sum of A_ij over them, and it diverges (a submerged box of density ratio 0.05
+    reached 1e142 m/s in the first solve). So den_i takes A's Gershgorin row sum,
+    sum_j |A_ij| (bounded by m mirror (|B_ix| S_x + |B_iy| S_y) / M_b + |T_i| S_T / I_b,
+    S the sums of |B_jx|, |B_jy|, |T_j| over b's fluid neighbours): a diagonal at least
+    the row sum keeps the Jacobi iteration on the body's part convergent, however light
+    the body. The factor is a preconditioner: the solves' fixed point, the state in which
+    no particle is compressed, is the same. Pairs are in fluid order, so every sum runs in
+    a fixed order."""
+    nb = pos.shape[0]
+    npairs = pair_i.shape[0]
+    if npairs == 0:
+        return
+    # per pair's fluid particle and body: B and T, summed over the body's particles
+    S = np.zeros((nb, 3))
+    bx = np.zeros(nb)
+    by = np.zeros(nb)
+    bt = np.zeros(nb)
+    seen = np.zeros(nb, dtype=np.bool_)
+    for rep in range(2):  # pass 0: the sums S; pass 1: each particle's row
+        p = 0
+        while p < npairs:
+            i = pair_i[p]
+            start = p
+            while p < npairs and pair_i[p] == i:
+                s = pair_s[p]
+                k = fb_idx[s]
+                b = body_of[k]
+                if not seen[b]:
+                    seen[b] = True
+                    bx[b] = 0.0
+                    by[b] = 0.0
+                    bt[b] = 0.0
+                gx = Vb[k] * fb_gw[s, 0]
+                gy = Vb[k] * fb_gw[s, 1]
+                bx[b] += gx
+                by[b] += gy
+                bt[b] += (xb[k, 0] - pos[b, 0]) * gy - (xb[k, 1] - pos[b, 1]) * gx
+                p += 1
+            extra = 0.0
+            for q in range(start, p):
+                b = body_of[fb_idx[pair_s[q]]]
+                if not seen[b]:
+                    continue
+                seen[b] = False
+                if rep == 0:
+                    S[b, 0] += abs(bx[b])
+                    S[b, 1] += abs(by[b])
+                    S[b, 2] += abs(bt[b])
+                else:
+                    extra += mass_mirror * ((abs(bx[b]) * S[b, 0] + abs(by[b]) * S[b, 1])
+                                            * inv_mass[b] + abs(bt[b]) * S[b, 2]
+                                            * inv_inertia[b])
+            if rep == 1 and alpha[i] > 0.0:
+                alpha[i] = alpha[i] / (1.0 + alpha[i] * extra)
+
+
+@njit(cache=True)
 def push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb,
                 pos, vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb):
     """Strong coupling inside a pressure solve: the reaction of a pressure increment

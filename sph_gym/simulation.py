@@ -20,7 +20,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .boundary import boundary_volumes, contour_links, tank_links, tank_particles
-from .coupling import KEEP_OUT_MARGIN, coupled_pairs, friction_reaction, pressure_reaction
+from .coupling import (
+    KEEP_OUT_MARGIN,
+    body_factor,
+    coupled_pairs,
+    friction_reaction,
+    pressure_reaction,
+)
 from .fluid import (
     density_and_factor,
     drift,
@@ -638,6 +644,10 @@ class Simulation:
     def _context(self) -> StepContext:
         if len(self._dynamic_particles):
             pair_i, pair_s = coupled_pairs(self.fb.start, self.fb.idx, self._is_dynamic)
+            if self.solver.couples_bodies:
+                body_factor(pair_i, pair_s, self.fb.idx, self.fb.gw, self.Vb,
+                            self.mass * self.mirror, self.body_of, self.xb, self.body_pos,
+                            self.body_inv_mass, self.body_inv_inertia, self.alpha)
         else:
             pair_i = pair_s = np.zeros(0, dtype=np.int64)
         self.body_impulse[:] = 0.0

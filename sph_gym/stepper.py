@@ -25,7 +25,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .coupling import coupled_pairs, friction_reaction, keep_fluid_out, pressure_reaction
+from .coupling import (
+    body_factor,
+    coupled_pairs,
+    friction_reaction,
+    keep_fluid_out,
+    pressure_reaction,
+)
 from .fluid import (
     apply_pressure,
     density_and_factor,
@@ -220,6 +226,9 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     # the strong-coupling pairs and the step's fluid impulse on each body
     if dynamic_particles.shape[0] > 0:
         pair_i, pair_s = coupled_pairs(fb_start, fb_idx, is_dynamic)
+        if method == METHOD_DFSPH:
+            body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass * mirror, body_of, xb, pos,
+                        inv_mass, inv_inertia, alpha)
     else:
         pair_i = np.zeros(0, dtype=np.int64)
         pair_s = np.zeros(0, dtype=np.int64)
