@@ -10,6 +10,8 @@ number of fluid-body pairs, a thin layer around each body.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -82,6 +84,22 @@ def coupled_pairs(fb_start, fb_idx, is_dynamic):
 
 
 @njit(cache=True)
+def _largest_eigenvalue(a00, a01, a02, a11, a12, a22):
+    """The largest eigenvalue of a symmetric 3 x 3 matrix (the trigonometric solution of
+    its characteristic cubic)."""
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    if p1 == 0.0:
+        return max(a00, a11, a22)
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) / 6.0)
+    det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+           + a02 * (a01 * a12 - b11 * a02))
+    r = min(max(det / (2.0 * p * p * p), -1.0), 1.0)
+    return q + 2.0 * p * math.cos(math.acos(r) / 3.0)
+
+
+@njit(cache=True)
 def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos, inv_mass,
                 inv_inertia, alpha):
     """The DFSPH factor of the fluid next to dynamic bodies, with the bodies' give in it.
@@ -91,27 +109,27 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
     dt^2 kappa_i A_ij (mode 0; dt kappa_i A_ij in mode 1), with
     A_ij = m mirror (B_i . B_j / M_b + T_i T_j / I_b), B_i = sum_k Vb_k gradW_ik and
     T_i = sum_k r_k x Vb_k gradW_ik over b's particles k. The fluid's own factor
-    alpha_i = 1 / den_i leaves that out. For a body much lighter than the fluid next to
-    it, all those particles' increments push it at once, the Jacobi iteration overshoots
-    by the sum of A_ij over them, and it diverges (a submerged box of density ratio 0.05
-    reached 1e142 m/s in the first solve). So den_i takes A's Gershgorin row sum,
-    sum_j |A_ij| (bounded by m mirror (|B_ix| S_x + |B_iy| S_y) / M_b + |T_i| S_T / I_b,
-    S the sums of |B_jx|, |B_jy|, |T_j| over b's fluid neighbours): a diagonal at least
-    the row sum keeps the Jacobi iteration on the body's part convergent, however light
-    the body. The factor is a preconditioner: the solves' fixed point, the state in which
-    no particle is compressed, is the same. Pairs are in fluid order, so every sum runs in
-    a fixed order."""
+    alpha_i = 1 / den_i leaves that out: all the particles next to a body push it at
+    once, each as if alone, so the Jacobi iteration overshoots on the body's motion by
+    the largest eigenvalue lambda_b of diag(alpha) A restricted to b (that of the 3 x 3
+    matrix C^1/2 sum_i alpha_i w_i w_i^T C^1/2, w_i = (B_i, T_i), C = m mirror (1/M_b,
+    1/M_b, 1/I_b)). Above 1 it diverges: a submerged box of density ratio 0.05 reached
+    1e142 m/s in the first solve. So the factor of b's fluid neighbours is divided by
+    1 + lambda_b (by 1 + the sum over the bodies a particle touches): the body's motion
+    then takes one iteration's increments as the fluid's own motion does. A heavy body's
+    lambda is small and leaves the factor nearly as it was. The factor is a
+    preconditioner: the solves' fixed point, the state in which no particle is
+    compressed, is the same. Pairs are in fluid order, so every sum runs in a fixed
+    order."""
     nb = pos.shape[0]
     npairs = pair_i.shape[0]
     if npairs == 0:
         return
-    # per pair's fluid particle and body: B and T, summed over the body's particles
-    S = np.zeros((nb, 3))
-    bx = np.zeros(nb)
-    by = np.zeros(nb)
-    bt = np.zeros(nb)
+    G = np.zeros((nb, 6))  # per body: sum_i alpha_i w_i w_i^T (xx, xy, xT, yy, yT, TT)
+    w = np.zeros((nb, 3))  # w of the current fluid particle, per body
     seen = np.zeros(nb, dtype=np.bool_)
-    for rep in range(2):  # pass 0: the sums S; pass 1: each particle's row
+    lam = np.zeros(nb)
+    for rep in range(2):  # pass 0: the sums G; pass 1: each particle's factor
         p = 0
         while p < npairs:
             i = pair_i[p]
@@ -122,31 +140,38 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
                 b = body_of[k]
                 if not seen[b]:
                     seen[b] = True
-                    bx[b] = 0.0
-                    by[b] = 0.0
-                    bt[b] = 0.0
+                    w[b, 0] = w[b, 1] = w[b, 2] = 0.0
                 gx = Vb[k] * fb_gw[s, 0]
                 gy = Vb[k] * fb_gw[s, 1]
-                bx[b] += gx
-                by[b] += gy
-                bt[b] += (xb[k, 0] - pos[b, 0]) * gy - (xb[k, 1] - pos[b, 1]) * gx
+                w[b, 0] += gx
+                w[b, 1] += gy
+                w[b, 2] += (xb[k, 0] - pos[b, 0]) * gy - (xb[k, 1] - pos[b, 1]) * gx
                 p += 1
-            extra = 0.0
+            total = 0.0
             for q in range(start, p):
                 b = body_of[fb_idx[pair_s[q]]]
                 if not seen[b]:
                     continue
                 seen[b] = False
                 if rep == 0:
-                    S[b, 0] += abs(bx[b])
-                    S[b, 1] += abs(by[b])
-                    S[b, 2] += abs(bt[b])
+                    a = alpha[i]
+                    G[b, 0] += a * w[b, 0] * w[b, 0]
+                    G[b, 1] += a * w[b, 0] * w[b, 1]
+                    G[b, 2] += a * w[b, 0] * w[b, 2]
+                    G[b, 3] += a * w[b, 1] * w[b, 1]
+                    G[b, 4] += a * w[b, 1] * w[b, 2]
+                    G[b, 5] += a * w[b, 2] * w[b, 2]
                 else:
-                    extra += mass_mirror * ((abs(bx[b]) * S[b, 0] + abs(by[b]) * S[b, 1])
-                                            * inv_mass[b] + abs(bt[b]) * S[b, 2]
-                                            * inv_inertia[b])
-            if rep == 1 and alpha[i] > 0.0:
-                alpha[i] = alpha[i] / (1.0 + alpha[i] * extra)
+                    total += lam[b]
+            if rep == 1:
+                alpha[i] = alpha[i] / (1.0 + total)
+        if rep == 0:
+            for b in range(nb):
+                cm = mass_mirror * inv_mass[b]
+                ci = mass_mirror * inv_inertia[b]
+                cmi = math.sqrt(cm * ci)
+                lam[b] = _largest_eigenvalue(cm * G[b, 0], cm * G[b, 1], cmi * G[b, 2],
+                                             cm * G[b, 3], cmi * G[b, 4], ci * G[b, 5])
 
 
 @njit(cache=True)
