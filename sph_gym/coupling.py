@@ -83,6 +83,11 @@ def coupled_pairs(fb_start, fb_idx, is_dynamic):
     return pair_i, pair_s
 
 
+# the largest share of a Jacobi iteration's response that the dynamic bodies next to a fluid
+# particle may take before its DFSPH factor is scaled down (body_factor)
+BODY_SHARE_MAX = 2.0
+
+
 @njit(cache=True)
 def _largest_eigenvalue(a00, a01, a02, a11, a12, a22):
     """The largest eigenvalue of a symmetric 3 x 3 matrix (the trigonometric solution of
@@ -113,13 +118,19 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
     once, each as if alone, so the Jacobi iteration overshoots on the body's motion by
     the largest eigenvalue lambda_b of diag(alpha) A restricted to b (that of the 3 x 3
     matrix C^1/2 sum_i alpha_i w_i w_i^T C^1/2, w_i = (B_i, T_i), C = m mirror (1/M_b,
-    1/M_b, 1/I_b)). Above 1 it diverges: a submerged box of density ratio 0.05 reached
-    1e142 m/s in the first solve. So the factor of b's fluid neighbours is divided by
-    1 + lambda_b (by 1 + the sum over the bodies a particle touches): the body's motion
-    then takes one iteration's increments as the fluid's own motion does. A heavy body's
-    lambda is small and leaves the factor nearly as it was. The factor is a
-    preconditioner: the solves' fixed point, the state in which no particle is
-    compressed, is the same. Pairs are in fluid order, so every sum runs in a fixed
+    1/M_b, 1/I_b)): lambda_b is the body's share of one iteration's response, against
+    the fluid's own share of 1. For a box it is about 0.63 / (density ratio) submerged,
+    0.32 / ratio afloat. A Jacobi iteration of the linear problem would diverge above
+    1; the solves' increments only push, and they held up to 6.3 (a submerged box of
+    ratio 0.1 rose and floated) but diverged at 12.7 (ratio 0.05: 1e142 m/s in the first
+    solve). So where the bodies a particle touches sum to more than ``BODY_SHARE_MAX``,
+    its factor is scaled down to bring the sum to that: bodies down to a density ratio
+    of about 0.3 keep the factor as it was, bit for bit, and lighter ones converge.
+    (Dividing every factor by 1 + lambda, the linear problem's choice, left a heavy box
+    on a film of fluid above the floor at every release angle; so did a Gershgorin
+    row-sum bound, which counts the fluid on every side as pushing the same way.) The
+    factor is a preconditioner: the solves' fixed point, the state in which no particle
+    is compressed, is the same. Pairs are in fluid order, so every sum runs in a fixed
     order."""
     nb = pos.shape[0]
     npairs = pair_i.shape[0]
@@ -163,8 +174,8 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
                     G[b, 5] += a * w[b, 2] * w[b, 2]
                 else:
                     total += lam[b]
-            if rep == 1:
-                alpha[i] = alpha[i] / (1.0 + total)
+            if rep == 1 and total > BODY_SHARE_MAX:
+                alpha[i] = alpha[i] * (BODY_SHARE_MAX / total)
         if rep == 0:
             for b in range(nb):
                 cm = mass_mirror * inv_mass[b]

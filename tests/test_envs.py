@@ -359,9 +359,9 @@ def test_waves_reach_the_float():
 
 
 def test_cup_spills_when_rushed():
-    """Carried to the target at up to 1 m/s, kept level, the cup spills (measured 4 to 6
-    particles with either DFSPH factor next to bodies, at density tolerances 1e-3 and 1e-4;
-    at up to 0.6 m/s it spilled 0 to 2, which is the solves' noise, not a spill)."""
+    """Carried to the target at up to 1 m/s, kept level, the cup spills (measured 6 and 5
+    particles at density tolerances 1e-3 and 1e-4; at up to 0.6 m/s it spilled 2 and 0,
+    which is the solves' noise, not a spill)."""
     def rushed(obs):  # full force towards the target, kept level
         off, v = obs["body"][7] * 0.5, obs["body"][2] * 0.5
         return np.array([np.clip((np.clip(4.0 * off, -1.0, 1.0) - v) / 0.2, -1, 1),
