@@ -2,12 +2,22 @@
 determinism. Fast scenes; the Archimedes and long stability runs are in
 ``python -m sph_gym validate`` (see docs/validation.md)."""
 
+import math
+
 import numpy as np
 import pytest
 
 from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
 from sph_gym.rigid import Body, Oscillation
-from sph_gym.validation_coupling import MOMENTUM_TOL, archimedes, crowd, momentum, resting
+from sph_gym.validation_coupling import (
+    MOMENTUM_TOL,
+    archimedes,
+    body_outline,
+    crowd,
+    momentum,
+    resting,
+    still_water_level,
+)
 
 
 @pytest.fixture(scope="module")
@@ -168,6 +178,87 @@ def test_archimedes_submerged_fraction(shape, ratio, boundary_pressure):
     assert res.mean_fraction == pytest.approx(ratio, rel=0.05), res.mean_fraction
     assert res.amplitude < 0.02, res.amplitude
     assert res.drift < 0.02, res.drift
+
+
+def _archimedes_draft(shape: str, size: float, ratio: float) -> float:
+    """Depth of the floating body's lowest point below the level, from Archimedes."""
+    if shape == "box":
+        return ratio * size
+    r, lo, hi = 0.5 * size, 0.0, size  # circle: the segment of area ratio * pi r^2
+
+    def segment(d):
+        return r * r * math.acos((r - d) / r) - (r - d) * math.sqrt(2.0 * r * d - d * d)
+
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if segment(mid) < ratio * math.pi * r * r else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("shape,ratio", [("box", 0.05), ("circle", 0.05), ("circle", 0.02)])
+def test_light_bodies_surface_and_float(shape, ratio):
+    """A body 20 to 50 times lighter than water, released 0.1 m under the surface, rises
+    and floats. Without the bodies' share in the DFSPH factor (sph_gym.coupling.body_factor)
+    the first solve diverged: the box reached 1e142 m/s at step 2. Over 1 to 1.5 s its
+    draft is within half a spacing of Archimedes' (measured: 0.20, 0.09 and 0.08 dx too
+    shallow), and it rides the small waves it made (mean speed 0.027, 0.027, 0.055 m/s)."""
+    dx, size = 0.025, 0.1
+    part = Box(center=(0.5, 0.25), size=(size, size)) if shape == "box" else \
+        Circle(center=(0.5, 0.25), radius=0.5 * size)
+    sim = Simulation(Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                           blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
+                           bodies=[Body(parts=[part], density=1000.0 * ratio)]))
+    drafts, speeds = [], []
+    while sim.time < 1.5:
+        sim.step()
+        if sim.time > 1.0:
+            level = still_water_level(sim, 1.0)
+            drafts.append(level - float(body_outline(sim, 0)[:, 1].min()))
+            speeds.append(float(np.hypot(*sim.body_vel[0])))
+    error = (np.mean(drafts) - _archimedes_draft(shape, size, ratio)) / dx
+    assert abs(error) < 0.5, error
+    assert np.mean(speeds) < 0.1, np.mean(speeds)
+
+
+def test_body_factor_scales_only_next_to_light_bodies():
+    """sph_gym.coupling.body_factor against its definition, computed here with numpy: the
+    body's share lambda of an iteration's response (the largest eigenvalue of
+    C^1/2 sum_i alpha_i w_i w_i^T C^1/2), and each neighbour's factor scaled by
+    min(1, 2 / lambda); for a body of density ratio 0.5 it is left as it was, bit for
+    bit, and the fluid away from bodies always is."""
+    from sph_gym.coupling import BODY_SHARE_MAX, body_factor, coupled_pairs
+
+    for ratio, scaled in ((0.5, False), (0.05, True)):
+        sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                               blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
+                               bodies=[Body(parts=[Box(center=(0.5, 0.25), size=(0.1, 0.1))],
+                                            density=1000.0 * ratio)]))
+        sim._find_neighbors()
+        sim._densities()
+        plain = sim.alpha.copy()
+        fb = sim.fb
+        pair_i, pair_s = coupled_pairs(fb.start, fb.idx, sim._is_dynamic)
+        body_factor(pair_i, pair_s, fb.idx, fb.gw, sim.Vb, sim.mass * sim.mirror, sim.body_of,
+                    sim.xb, sim.body_pos, sim.body_inv_mass, sim.body_inv_inertia, sim.alpha)
+        w = {}
+        for i, slot in zip(pair_i, pair_s, strict=True):
+            k = fb.idx[slot]
+            g = sim.Vb[k] * fb.gw[slot]
+            r = sim.xb[k] - sim.body_pos[0]
+            w[i] = w.get(i, np.zeros(3)) + (g[0], g[1], r[0] * g[1] - r[1] * g[0])
+        G = sum(plain[i] * np.outer(wi, wi) for i, wi in w.items())
+        c = np.sqrt(sim.mass * sim.mirror * np.array(
+            [sim.body_inv_mass[0], sim.body_inv_mass[0], sim.body_inv_inertia[0]]))
+        lam = np.linalg.eigvalsh(c[:, None] * G * c[None, :])[-1]
+        assert (lam > BODY_SHARE_MAX) == scaled, lam
+        near = np.array(sorted(w))
+        away = np.setdiff1d(np.arange(sim.n_fluid), near)
+        assert np.array_equal(sim.alpha[away], plain[away])
+        expected = plain[near] * min(1.0, BODY_SHARE_MAX / lam)
+        if scaled:
+            assert np.allclose(sim.alpha[near], expected, rtol=1e-12, atol=0.0)
+        else:
+            assert np.array_equal(sim.alpha[near], plain[near])
 
 
 def test_crowd_of_bodies_light_heavy_dropped_touching():

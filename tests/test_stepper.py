@@ -63,6 +63,23 @@ def test_compiled_step_is_bit_identical_to_reference(method, solids, gradient):
     assert a.last_info.max_speed > 0.5
 
 
+def test_compiled_step_is_bit_identical_to_reference_with_light_bodies():
+    """Bodies light enough for the DFSPH factor next to them to be scaled
+    (sph_gym.coupling.body_factor): a submerged box of density ratio 0.05 rising against
+    a circle of ratio 0.1."""
+    scene = Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
+                  bodies=[Body(parts=[Box(center=(0.45, 0.2), size=(0.1, 0.1))], density=50.0),
+                          Body(parts=[Circle(center=(0.52, 0.34), radius=0.04)],
+                               density=100.0)])
+    a, b = Simulation(scene), Simulation(scene)
+    for k in range(150):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+    assert a.body_pos[0, 1] > 0.3, "the light box did not rise"
+
+
 def test_compiled_step_raises_like_reference():
     """A run that blows up (a huge load on a body) stops with the same error."""
     msgs = []
