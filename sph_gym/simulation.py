@@ -68,7 +68,7 @@ STATE_VERSION = 1
 METHOD_CODES = {"dfsph": METHOD_DFSPH, "wcsph": METHOD_WCSPH}  # for the compiled step
 
 # a body whose density is below this fraction of the fluid's is light (the hint of a
-# runaway body's error: the strong coupling of such bodies needs shorter steps)
+# runaway body's error: such a body may need shorter steps or a finer spacing)
 LIGHT_BODY_RATIO = 0.25
 # a fluid particle this far below rest density has a free surface (_check_free_surface)
 FREE_SURFACE_DEFICIT = 0.05
@@ -992,9 +992,9 @@ class Simulation:
             if speed > self.runaway_speed or spin > self.runaway_speed:
                 ratio = self.body_mass[b] / (self.body_area[b] * self.rho0) \
                     if self.body_area[b] > 0.0 else math.inf
-                light = (f" (its density is {ratio:.2g} of the fluid's: the coupling of a "
-                         "body much lighter than the fluid needs shorter steps; a box of 0.05 "
-                         "at dx = 0.025 m ran at dt_max = 1e-3)") \
+                light = (f" (its density is {ratio:.2g} of the fluid's: a body much lighter "
+                         "than the fluid, or than the few fluid particles next to it, may "
+                         "need shorter steps or a finer spacing; try dt_max = 1e-3)") \
                     if ratio < LIGHT_BODY_RATIO else ""
                 raise SimulationError(
                     f"{where}: {name} runs away at {speed:.3g} m/s, spinning at "

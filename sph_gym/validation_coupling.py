@@ -608,3 +608,64 @@ def plot_resting(res: RestingResult, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+@dataclass
+class SweepRun:
+    """One random scene of :func:`light_body_sweep`: its bodies, and the error that
+    stopped it (None if it ran to the end)."""
+
+    index: int
+    spacing: float
+    bodies: str  # e.g. "circle 0.031, box 0.127": shape and density ratio of each
+    error: str | None
+
+
+def light_body_scenes(seed: int, n: int):
+    """``n`` random scenes, reproducible from ``seed``: a tank 1 m wide filled 0.4 m deep,
+    spacing 0.025, 0.02 or 0.0125 m, and one or two dynamic bodies much lighter than the
+    fluid (density ratio log-uniform in [0.02, 0.4]): circles, or boxes of aspect 0.5 to
+    1.5 at any angle, 0.06 to 0.2 m, anywhere in x in [0.2, 0.8], y in [0.1, 0.5], so
+    in, at or above the surface. Yields (index, scene, description); scenes whose bodies
+    overlap are left out (the scene refuses them)."""
+    rng = np.random.default_rng(seed)
+    for index in range(n):
+        dx = float(rng.choice([0.025, 0.02, 0.0125], p=[0.5, 0.3, 0.2]))
+        bodies, names = [], []
+        for _ in range(int(rng.integers(1, 3))):
+            ratio = float(np.exp(rng.uniform(math.log(0.02), math.log(0.4))))
+            size = float(rng.uniform(0.06, 0.2))
+            c = (float(rng.uniform(0.2, 0.8)), float(rng.uniform(0.1, 0.5)))
+            if rng.random() < 0.5:
+                part, name = Circle(center=c, radius=0.5 * size), "circle"
+            else:
+                part = Box(center=c, size=(size, float(rng.uniform(0.5, 1.5)) * size),
+                           angle=float(rng.uniform(0.0, 1.0)))
+                name = "box"
+            bodies.append(Body(parts=[part], density=1000.0 * ratio))
+            names.append(f"{name} {ratio:.3f}")
+        scene = Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                      blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))], bodies=bodies)
+        try:
+            scene.validate()
+        except ValueError:
+            continue
+        yield index, scene, ", ".join(names)
+
+
+def light_body_sweep(seed: int = 2, n: int = 80, t_end: float = 1.0) -> list[SweepRun]:
+    """Run every scene of :func:`light_body_scenes` for ``t_end`` seconds and keep what
+    stopped each (docs/validation.md, "Light bodies")."""
+    runs = []
+    for index, scene, names in light_body_scenes(seed, n):
+        try:
+            sim = Simulation(scene)
+        except ValueError:
+            continue
+        error = None
+        try:
+            sim.run(until=t_end)
+        except SimulationError as e:
+            error = str(e)
+        runs.append(SweepRun(index=index, spacing=scene.spacing, bodies=names, error=error))
+    return runs

@@ -14,6 +14,7 @@ from sph_gym.validation_coupling import (
     archimedes,
     body_outline,
     crowd,
+    light_body_sweep,
     momentum,
     resting,
     still_water_level,
@@ -218,6 +219,16 @@ def test_light_bodies_surface_and_float(shape, ratio):
     error = (np.mean(drafts) - _archimedes_draft(shape, size, ratio)) / dx
     assert abs(error) < 0.5, error
     assert np.mean(speeds) < 0.1, np.mean(speeds)
+
+
+def test_random_light_bodies_run():
+    """27 random scenes with one or two bodies of density ratio 0.02 to 0.4
+    (sph_gym.validation_coupling.light_body_scenes, seed 1) run 1 s each; 5 of them ran
+    away before the bodies' share went into the DFSPH factor."""
+    runs = light_body_sweep(seed=1, n=30, t_end=1.0)
+    assert len(runs) >= 25, len(runs)
+    failed = [(r.index, r.bodies, r.error) for r in runs if r.error]
+    assert not failed, failed
 
 
 def test_body_factor_scales_only_next_to_light_bodies():

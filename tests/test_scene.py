@@ -747,9 +747,8 @@ def test_small_solids_may_be_one_particle():
 
 @pytest.mark.parametrize("density, hint", [(50.0, True), (500.0, False)])
 def test_a_runaway_light_body_is_told_why(density, hint):
-    """The strong coupling of a body much lighter than the fluid needs shorter steps (a
-    0.1 m box of density 50 ran away at step 2 at the default dt_max, not at 1 ms): the
-    error says so for a light body only."""
+    """A body much lighter than the fluid that runs away (here pushed by a huge force) is
+    told that it may need shorter steps or a finer spacing; a heavier one is not."""
     sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0, 0), hi=(1, 1)),
                            blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))],
                            bodies=[Body(parts=[Box(center=(0.5, 0.7), size=(0.1, 0.1))],

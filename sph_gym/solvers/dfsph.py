@@ -27,7 +27,9 @@ solvers of Gissler et al., "Interlinked SPH Pressure Solvers for Strong Fluid-Ri
 Coupling", ACM TOG 38(1), 2019. Treating the body as a fixed wall during the solve and
 applying the reaction afterwards (weak coupling) launches light bodies out of the water:
 the fluid pushes as if the body had infinite mass (measured: a box of density ratio 0.3
-floated at a submerged fraction of 0.10 and bobbed by 0.12).
+floated at a submerged fraction of 0.10 and bobbed by 0.12). Next to a body much lighter
+than the fluid the factor alpha is scaled down (sph_gym.coupling.body_factor): all the
+particles next to it push it at once, and without that the iteration diverged.
 """
 
 from __future__ import annotations
