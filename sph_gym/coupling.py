@@ -123,9 +123,10 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
     0.32 / ratio afloat. A Jacobi iteration of the linear problem would diverge above
     1; the solves' increments only push, and they held up to 6.3 (a submerged box of
     ratio 0.1 rose and floated) but diverged at 12.7 (ratio 0.05: 1e142 m/s in the first
-    solve). So where the bodies a particle touches sum to more than ``BODY_SHARE_MAX``,
-    its factor is scaled down to bring the sum to that: bodies down to a density ratio
-    of about 0.3 keep the factor as it was, bit for bit, and lighter ones converge.
+    solve). So where the lambdas of the bodies a particle touches sum to more than
+    ``BODY_SHARE_MAX``, its factor is multiplied by BODY_SHARE_MAX / (that sum): bodies
+    down to a density ratio of about 0.3 keep the factor as it was, bit for bit, and
+    lighter ones converge.
     (Dividing every factor by 1 + lambda, the linear problem's choice, left a heavy box
     on a film of fluid above the floor at every release angle; so did a Gershgorin
     row-sum bound, which counts the fluid on every side as pushing the same way.) The

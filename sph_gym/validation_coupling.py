@@ -625,9 +625,9 @@ def light_body_scenes(seed: int, n: int):
     """``n`` random scenes, reproducible from ``seed``: a tank 1 m wide filled 0.4 m deep,
     spacing 0.025, 0.02 or 0.0125 m, and one or two dynamic bodies much lighter than the
     fluid (density ratio log-uniform in [0.02, 0.4]): circles, or boxes of aspect 0.5 to
-    1.5 at any angle, 0.06 to 0.2 m, anywhere in x in [0.2, 0.8], y in [0.1, 0.5], so
-    in, at or above the surface. Yields (index, scene, description); scenes whose bodies
-    overlap are left out (the scene refuses them)."""
+    1.5 tilted by up to 1 rad, 0.06 to 0.2 m, centred anywhere in x in [0.2, 0.8],
+    y in [0.1, 0.5], so under, at or above the surface. Yields (index, scene,
+    description); scenes whose bodies overlap are left out (the scene refuses them)."""
     rng = np.random.default_rng(seed)
     for index in range(n):
         dx = float(rng.choice([0.025, 0.02, 0.0125], p=[0.5, 0.3, 0.2]))
