@@ -30,9 +30,12 @@ def main(argv=None) -> int:
     print("|---|---|---|---|")
     for r in failed:
         print(f"| {r.index} | {r.spacing} | {r.bodies} | {r.error[:120]} |")
-    print(f"\nseed {args.seed}: {len(failed)} of {len(runs)} scenes stopped "
-          f"(python benchmarks/light_bodies.py --seed {args.seed} --scenes {args.scenes} "
-          f"--t-end {args.t_end})")
+    unresolved = sum(r.unresolved for r in runs)
+    print(f"\nseed {args.seed}: {len(failed)} of {len(runs)} scenes stopped; {unresolved} had a "
+          "body lighter than half a fluid particle, which the coupling does not resolve "
+          "(sph_gym.UnresolvedBodyWarning)")
+    print(f"reproduce: python benchmarks/light_bodies.py --seed {args.seed} "
+          f"--scenes {args.scenes} --t-end {args.t_end}")
     return 0
 
 

@@ -9,9 +9,10 @@
 from . import _cache  # noqa: F401  first: Numba's cache folder (see sph_gym._cache)
 from .scene import Fluid, FluidBlock, Output, Scene, SceneError, Solid, Solver, Tank
 from .shapes import Box, Circle, Polygon
-from .simulation import Simulation, SimulationError, StepInfo
+from .simulation import Simulation, SimulationError, StepInfo, UnresolvedBodyWarning
 
 __version__ = "0.1.0"
 
 __all__ = ["Box", "Circle", "Fluid", "FluidBlock", "Output", "Polygon", "Scene", "SceneError",
-           "Simulation", "SimulationError", "Solid", "Solver", "StepInfo", "Tank"]
+           "Simulation", "SimulationError", "Solid", "Solver", "StepInfo", "Tank",
+           "UnresolvedBodyWarning"]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -70,6 +71,9 @@ METHOD_CODES = {"dfsph": METHOD_DFSPH, "wcsph": METHOD_WCSPH}  # for the compile
 # a body whose density is below this fraction of the fluid's is light (the hint of a
 # runaway body's error: such a body may need shorter steps or a finer spacing)
 LIGHT_BODY_RATIO = 0.25
+# a dynamic body lighter than this many fluid particles is not resolved by the coupling
+# (a warning; docs/validation.md, "Light bodies")
+UNRESOLVED_BODY_PARTICLES = 0.5
 # a fluid particle this far below rest density has a free surface (_check_free_surface)
 FREE_SURFACE_DEFICIT = 0.05
 PRESSURE_PEAK_DECAY = 0.995  # per step, of the pressure peak the time step follows
@@ -111,6 +115,11 @@ CONTACT_MARGIN = 0.25
 
 class SimulationError(RuntimeError):
     """The simulation diverged; the message says at which step, where and why."""
+
+
+class UnresolvedBodyWarning(UserWarning):
+    """A dynamic body lighter than the coupling resolves (less than half a fluid
+    particle's mass): it may be thrown by a pressure solve."""
 
 
 @dataclass
@@ -463,6 +472,15 @@ class Simulation:
             if body.kind == "dynamic":
                 self.body_inv_mass[b] = 1.0 / self.body_mass[b]
                 self.body_inv_inertia[b] = 1.0 / self.body_inertia[b]
+                if self.body_mass[b] < UNRESOLVED_BODY_PARTICLES * self.mass:
+                    name = f"body[{b}]" + (f" ({body.name})" if body.name else "")
+                    warnings.warn(
+                        f"{name} weighs {self.body_mass[b]:.3g} kg/m, "
+                        f"{self.body_mass[b] / self.mass:.2g} of one fluid particle at spacing "
+                        f"{s.spacing:g} m: the coupling does not resolve a body this light, "
+                        "and a pressure solve may throw it; a spacing of at most "
+                        f"{math.sqrt(self.body_mass[b] / self.rho0):.3g} m makes it weigh "
+                        "one fluid particle", UnresolvedBodyWarning, stacklevel=3)
         self.body_of = np.ascontiguousarray(np.concatenate(body_of))
         self.body_local = np.ascontiguousarray(np.concatenate(local))
         self.bodies = list(bodies)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +21,7 @@ from .neighbors import find_neighbors
 from .rigid import Body
 from .scene import Fluid, FluidBlock, Scene, Solver, Tank
 from .shapes import Box, Circle, area_below
-from .simulation import Simulation, SimulationError
+from .simulation import Simulation, SimulationError, UnresolvedBodyWarning
 from .validation import Measure, run_checked
 
 ARCHIMEDES_TOL = 0.05  # relative error of the submerged fraction (the issue's)
@@ -619,6 +620,7 @@ class SweepRun:
     spacing: float
     bodies: str  # e.g. "circle 0.031, box 0.127": shape and density ratio of each
     error: str | None
+    unresolved: bool = False  # a body lighter than the coupling resolves (its warning)
 
 
 def light_body_scenes(seed: int, n: int):
@@ -658,14 +660,18 @@ def light_body_sweep(seed: int = 2, n: int = 80, t_end: float = 1.0) -> list[Swe
     stopped each (docs/validation.md, "Light bodies")."""
     runs = []
     for index, scene, names in light_body_scenes(seed, n):
-        try:
-            sim = Simulation(scene)
-        except ValueError:
-            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UnresolvedBodyWarning)
+            try:
+                sim = Simulation(scene)
+            except ValueError:
+                continue
+        unresolved = any(issubclass(w.category, UnresolvedBodyWarning) for w in caught)
         error = None
         try:
             sim.run(until=t_end)
         except SimulationError as e:
             error = str(e)
-        runs.append(SweepRun(index=index, spacing=scene.spacing, bodies=names, error=error))
+        runs.append(SweepRun(index=index, spacing=scene.spacing, bodies=names, error=error,
+                             unresolved=unresolved))
     return runs

@@ -196,13 +196,15 @@ def _archimedes_draft(shape: str, size: float, ratio: float) -> float:
     return 0.5 * (lo + hi)
 
 
-@pytest.mark.parametrize("shape,ratio", [("box", 0.05), ("circle", 0.05), ("circle", 0.02)])
+@pytest.mark.parametrize("shape,ratio", [("box", 0.05), ("circle", 0.05), ("circle", 0.1)])
 def test_light_bodies_surface_and_float(shape, ratio):
-    """A body 20 to 50 times lighter than water, released 0.1 m under the surface, rises
+    """A body 10 to 20 times lighter than water, released 0.1 m under the surface, rises
     and floats. Without the bodies' share in the DFSPH factor (sph_gym.coupling.body_factor)
     the first solve diverged: the box reached 1e142 m/s at step 2. Over 1 to 1.5 s its
-    draft is within half a spacing of Archimedes' (measured: 0.20, 0.09 and 0.08 dx too
-    shallow), and it rides the small waves it made (mean speed 0.027, 0.027, 0.055 m/s)."""
+    draft is within half a spacing of Archimedes' (measured: 0.22, 0.14 and 0.22 dx too
+    shallow), and it rides the small waves it made (mean speed 0.027, 0.027, 0.028 m/s).
+    The circle of ratio 0.05 weighs 0.63 fluid particles, near the least the coupling
+    resolves (UnresolvedBodyWarning)."""
     dx, size = 0.025, 0.1
     part = Box(center=(0.5, 0.25), size=(size, size)) if shape == "box" else \
         Circle(center=(0.5, 0.25), radius=0.5 * size)
@@ -219,6 +221,30 @@ def test_light_bodies_surface_and_float(shape, ratio):
     error = (np.mean(drafts) - _archimedes_draft(shape, size, ratio)) / dx
     assert abs(error) < 0.5, error
     assert np.mean(speeds) < 0.1, np.mean(speeds)
+
+
+@pytest.mark.parametrize("density,spacing,warned", [
+    (20.0, 0.025, True), (20.0, 0.0125, False), (50.0, 0.025, False)])
+def test_a_body_lighter_than_half_a_fluid_particle_is_warned_of(density, spacing, warned):
+    """A 0.1 m box of density 20 weighs 0.32 fluid particles at dx = 0.025 m (one solve
+    threw it from rest to 3.5 m/s) and 1.3 at 0.0125 m; of density 50, 0.8 at 0.025 m."""
+    import warnings
+
+    from sph_gym import UnresolvedBodyWarning
+
+    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
+                  bodies=[Body(parts=[Box(center=(0.5, 0.45), size=(0.1, 0.1))],
+                               density=density, name="foam")])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        Simulation(scene)
+    found = [w for w in caught if issubclass(w.category, UnresolvedBodyWarning)]
+    assert bool(found) == warned, [str(w.message) for w in caught]
+    if warned:
+        text = str(found[0].message)
+        assert "body[0] (foam)" in text and "0.32 of one fluid particle" in text, text
+        assert "at most 0.0141 m" in text, text
 
 
 def test_random_light_bodies_run():
