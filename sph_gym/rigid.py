@@ -352,6 +352,13 @@ def _eff_inv_mass(b_a, rax, ray, b_b, rbx, rby, ex, ey, inv_mass, inv_inertia):
     return k
 
 
+# the fastest that a contact pushes overlapping solids apart (m/s): Baumgarte's
+# bias * overlap / dt grows as the step shrinks, and an overlap left by a long step then
+# threw the body out at a short one (a circle's particle a whole contact distance past
+# a wall's surface, at a 0.6 ms step: 20 m/s). Box2D caps its push the same way.
+CONTACT_PUSH_SPEED = 1.0
+
+
 @njit(cache=True)
 def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
                      inv_inertia, friction, d0, dt, iterations, bias):
@@ -393,7 +400,7 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
             vn = (vax - vbx) * nx + (vay - vby) * ny
             old = jn[c]
             gap = d0 - sep[c]
-            target = bias * gap / dt if gap > 0.0 else gap / dt
+            target = min(bias * gap / dt, CONTACT_PUSH_SPEED) if gap > 0.0 else gap / dt
             jn[c] = max(old + (target - vn) / kn, 0.0)
             dj = jn[c] - old
             _push(a, x, y, dj * nx, dj * ny, pos, vel, omega, inv_mass, inv_inertia)

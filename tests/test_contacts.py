@@ -54,6 +54,31 @@ def test_a_box_rests_on_the_floor_at_the_contact_distance():
     assert abs(sim.body_omega[0]) < 1e-5
 
 
+def test_a_deep_overlap_is_pushed_out_at_a_bounded_speed():
+    """A box pushed a whole contact distance into the floor (its particles that far past
+    the floor's surface), stepped at 0.5 ms. Baumgarte's bias alone, 0.2 * 2 d0 / dt,
+    threw it out at 26 m/s. Each contact's push is capped at rigid.CONTACT_PUSH_SPEED;
+    the floor's particles inside the box push along several normals, which add up to
+    more at the centre of mass (measured 1.65 m/s, with spin). The overlap is still
+    removed: back at the contact distance within 0.5 s."""
+    from sph_gym.rigid import CONTACT_PUSH_SPEED
+
+    box = Body(parts=[Box(center=(0.4, 0.5 * H), size=(W, H))], density=1000.0)
+    sim = Simulation(Scene(spacing=DX, tank=Tank(lo=(0.0, 0.0), hi=(1.5, 0.4)),
+                           blocks=[FluidBlock(lo=(0.0, 0.0), hi=(DX, DX))], bodies=[box],
+                           solver=Solver(dt_max=5e-4)))
+    sim.run(0.1)  # settled at the contact distance
+    d0 = sim.contact_distance
+    rest = sim.body_pos[0, 1]
+    sim.body_pos[0, 1] -= 2.0 * d0
+    fastest = 0.0
+    while sim.time < 0.6:
+        sim.step()
+        fastest = max(fastest, float(np.hypot(*sim.body_vel[0])))
+    assert fastest < 2.0 * CONTACT_PUSH_SPEED, fastest
+    assert abs(sim.body_pos[0, 1] - rest) < 0.1 * d0, (sim.body_pos[0, 1] - rest) / d0
+
+
 def test_frictionless_box_slides_with_f_over_m():
     sim = _on_floor(0.0)
     m = sim.body_mass[0]
