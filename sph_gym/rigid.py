@@ -368,8 +368,9 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
 
     Each contact pushes along n so that the normal relative velocity at the particle is at
     least ``bias * (d0 - d) / dt`` for an overlap (d < d0; Baumgarte: the overlap is removed
-    over a few steps, no bounce), and at least ``(d0 - d) / dt`` for a gap (a speculative
-    contact, Catto 2013: the solids may close the gap in this step, not more). Without the
+    over a few steps, no bounce), but not more than ``CONTACT_PUSH_SPEED``, and at least
+    ``(d0 - d) / dt`` for a gap (a speculative contact, Catto 2013: the solids may close
+    the gap in this step, not more). Without the
     speculative contacts a body resting on a wall would approach d0, lose its contacts,
     fall by g dt^2, be pushed back, and so on: it rocked and, with friction, spun up
     (measured: a box at rest rotating at 0.35 rad/s after 55 steps). With them it settles

@@ -181,6 +181,12 @@ def test_archimedes_submerged_fraction(shape, ratio, boundary_pressure):
     assert res.drift < 0.02, res.drift
 
 
+def _pool(spacing: float, body: Body) -> Scene:
+    """A tank 1 m wide and tall, water 0.4 m deep, and ``body``."""
+    return Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                 blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))], bodies=[body])
+
+
 def _archimedes_draft(shape: str, size: float, ratio: float) -> float:
     """Depth of the floating body's lowest point below the level, from Archimedes."""
     if shape == "box":
@@ -208,9 +214,7 @@ def test_light_bodies_surface_and_float(shape, ratio):
     dx, size = 0.025, 0.1
     part = Box(center=(0.5, 0.25), size=(size, size)) if shape == "box" else \
         Circle(center=(0.5, 0.25), radius=0.5 * size)
-    sim = Simulation(Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
-                           blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
-                           bodies=[Body(parts=[part], density=1000.0 * ratio)]))
+    sim = Simulation(_pool(dx, Body(parts=[part], density=1000.0 * ratio)))
     drafts, speeds = [], []
     while sim.time < 1.5:
         sim.step()
@@ -232,10 +236,8 @@ def test_a_body_lighter_than_half_a_fluid_particle_is_warned_of(density, spacing
 
     from sph_gym import UnresolvedBodyWarning
 
-    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
-                  bodies=[Body(parts=[Box(center=(0.5, 0.45), size=(0.1, 0.1))],
-                               density=density, name="foam")])
+    scene = _pool(spacing, Body(parts=[Box(center=(0.5, 0.45), size=(0.1, 0.1))],
+                                density=density, name="foam"))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         Simulation(scene)
@@ -266,10 +268,8 @@ def test_body_factor_scales_only_next_to_light_bodies():
     from sph_gym.coupling import BODY_SHARE_MAX, body_factor, coupled_pairs
 
     for ratio, scaled in ((0.5, False), (0.05, True)):
-        sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
-                               blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.4))],
-                               bodies=[Body(parts=[Box(center=(0.5, 0.25), size=(0.1, 0.1))],
-                                            density=1000.0 * ratio)]))
+        sim = Simulation(_pool(0.025, Body(parts=[Box(center=(0.5, 0.25), size=(0.1, 0.1))],
+                                           density=1000.0 * ratio)))
         sim._find_neighbors()
         sim._densities()
         plain = sim.alpha.copy()
