@@ -126,7 +126,12 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
     solve). So where the lambdas of the bodies a particle touches sum to more than
     ``BODY_SHARE_MAX``, its factor is multiplied by BODY_SHARE_MAX / (that sum): bodies
     down to a density ratio of about 0.3 keep the factor as it was, bit for bit, and
-    lighter ones converge.
+    lighter ones converge. Before that, a particle whose own share mu_i = alpha_i w_i^T C
+    w_i (summed over its neighbours, the trace T_b = sum_i mu_i bounds lambda_b) exceeds
+    both 2 and all the others' shares together, T_b - mu_i, is capped at the larger of
+    those two: a particle pinched between a body and a wall has a factor hundreds of times
+    a lattice particle's (its density hardly changes under its own pressure) and would
+    otherwise make lambda_b, and so the scaling of every neighbour of the body, its own.
     (Dividing every factor by 1 + lambda, the linear problem's choice, left a heavy box
     on a film of fluid above the floor at every release angle; so did a Gershgorin
     row-sum bound, which counts the fluid on every side as pushing the same way.) The
@@ -140,8 +145,11 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
     G = np.zeros((nb, 6))  # per body: sum_i alpha_i w_i w_i^T (xx, xy, xT, yy, yT, TT)
     w = np.zeros((nb, 3))  # w of the current fluid particle, per body
     seen = np.zeros(nb, dtype=np.bool_)
+    trace = np.zeros(nb)  # per body: sum_i mu_i, mu_i = alpha_i w_i^T C w_i
     lam = np.zeros(nb)
-    for rep in range(2):  # pass 0: the sums G; pass 1: each particle's factor
+    # pass 0: the traces; pass 1: a dominant particle's share capped, then the sums G;
+    # pass 2: each particle's factor
+    for rep in range(3):
         p = 0
         while p < npairs:
             i = pair_i[p]
@@ -159,14 +167,30 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
                 w[b, 1] += gy
                 w[b, 2] += (xb[k, 0] - pos[b, 0]) * gy - (xb[k, 1] - pos[b, 1]) * gx
                 p += 1
+            if rep == 1:
+                scale = 1.0
+                for q in range(start, p):
+                    b = body_of[fb_idx[pair_s[q]]]
+                    mu = alpha[i] * mass_mirror * (
+                        inv_mass[b] * (w[b, 0] * w[b, 0] + w[b, 1] * w[b, 1])
+                        + inv_inertia[b] * w[b, 2] * w[b, 2])
+                    cap = max(BODY_SHARE_MAX, trace[b] - mu)
+                    if mu > cap:
+                        scale = min(scale, cap / mu)
+                if scale < 1.0:
+                    alpha[i] = alpha[i] * scale
             total = 0.0
             for q in range(start, p):
                 b = body_of[fb_idx[pair_s[q]]]
                 if not seen[b]:
                     continue
                 seen[b] = False
+                a = alpha[i]
                 if rep == 0:
-                    a = alpha[i]
+                    trace[b] += a * mass_mirror * (
+                        inv_mass[b] * (w[b, 0] * w[b, 0] + w[b, 1] * w[b, 1])
+                        + inv_inertia[b] * w[b, 2] * w[b, 2])
+                elif rep == 1:
                     G[b, 0] += a * w[b, 0] * w[b, 0]
                     G[b, 1] += a * w[b, 0] * w[b, 1]
                     G[b, 2] += a * w[b, 0] * w[b, 2]
@@ -175,9 +199,9 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
                     G[b, 5] += a * w[b, 2] * w[b, 2]
                 else:
                     total += lam[b]
-            if rep == 1 and total > BODY_SHARE_MAX:
+            if rep == 2 and total > BODY_SHARE_MAX:
                 alpha[i] = alpha[i] * (BODY_SHARE_MAX / total)
-        if rep == 0:
+        if rep == 1:
             for b in range(nb):
                 cm = mass_mirror * inv_mass[b]
                 ci = mass_mirror * inv_inertia[b]

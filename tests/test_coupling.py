@@ -260,21 +260,27 @@ def test_random_light_bodies_run():
 
 
 def test_body_factor_scales_only_next_to_light_bodies():
-    """sph_gym.coupling.body_factor against its definition, computed here with numpy: the
-    body's share lambda of an iteration's response (the largest eigenvalue of
-    C^1/2 sum_i alpha_i w_i w_i^T C^1/2), and each neighbour's factor scaled by
-    min(1, 2 / lambda); for a body of density ratio 0.5 it is left as it was, bit for
-    bit, and the fluid away from bodies always is."""
+    """sph_gym.coupling.body_factor against its definition, computed here with numpy.
+    Each neighbour i's own share mu_i = alpha_i w_i^T C w_i of the body's response, of
+    trace T = sum_i mu_i, is first capped at max(2, T - mu_i) (a particle that would carry
+    more than all the others together, as one pinched between the body and a wall does);
+    then the body's share lambda of an iteration's response (the largest eigenvalue of
+    C^1/2 sum_i alpha_i w_i w_i^T C^1/2) scales every neighbour's factor by
+    min(1, 2 / lambda). For a body of density ratio 0.5 the factor is left as it was, bit
+    for bit, and the fluid away from bodies always is."""
     from sph_gym.coupling import BODY_SHARE_MAX, body_factor, coupled_pairs
 
-    for ratio, scaled in ((0.5, False), (0.05, True)):
+    # (ratio, one neighbour's factor multiplied by this, as if pinched; which stages act)
+    for ratio, pinch, capped, scaled in ((0.5, 1.0, False, False), (0.05, 1.0, False, True),
+                                         (0.5, 1000.0, True, True)):
         sim = Simulation(_pool(0.025, Body(parts=[Box(center=(0.5, 0.25), size=(0.1, 0.1))],
                                            density=1000.0 * ratio)))
         sim._find_neighbors()
         sim._densities()
-        plain = sim.alpha.copy()
         fb = sim.fb
         pair_i, pair_s = coupled_pairs(fb.start, fb.idx, sim._is_dynamic)
+        sim.alpha[pair_i[len(pair_i) // 2]] *= pinch
+        plain = sim.alpha.copy()
         body_factor(pair_i, pair_s, fb.idx, fb.gw, sim.Vb, sim.mass * sim.mirror, sim.body_of,
                     sim.xb, sim.body_pos, sim.body_inv_mass, sim.body_inv_inertia, sim.alpha)
         w = {}
@@ -283,19 +289,42 @@ def test_body_factor_scales_only_next_to_light_bodies():
             g = sim.Vb[k] * fb.gw[slot]
             r = sim.xb[k] - sim.body_pos[0]
             w[i] = w.get(i, np.zeros(3)) + (g[0], g[1], r[0] * g[1] - r[1] * g[0])
-        G = sum(plain[i] * np.outer(wi, wi) for i, wi in w.items())
-        c = np.sqrt(sim.mass * sim.mirror * np.array(
-            [sim.body_inv_mass[0], sim.body_inv_mass[0], sim.body_inv_inertia[0]]))
+        near = np.array(sorted(w))
+        c2 = sim.mass * sim.mirror * np.array(
+            [sim.body_inv_mass[0], sim.body_inv_mass[0], sim.body_inv_inertia[0]])
+        mu = np.array([plain[i] * np.sum(c2 * w[i] ** 2) for i in near])
+        cap = np.maximum(BODY_SHARE_MAX, mu.sum() - mu)
+        assert np.any(mu > cap) == capped, (mu.max(), mu.sum())
+        first = plain.copy()
+        first[near] *= np.minimum(1.0, cap / mu)
+        G = sum(first[i] * np.outer(w[i], w[i]) for i in near)
+        c = np.sqrt(c2)
         lam = np.linalg.eigvalsh(c[:, None] * G * c[None, :])[-1]
         assert (lam > BODY_SHARE_MAX) == scaled, lam
-        near = np.array(sorted(w))
         away = np.setdiff1d(np.arange(sim.n_fluid), near)
         assert np.array_equal(sim.alpha[away], plain[away])
-        expected = plain[near] * min(1.0, BODY_SHARE_MAX / lam)
-        if scaled:
+        expected = first[near] * min(1.0, BODY_SHARE_MAX / lam)
+        if capped or scaled:
             assert np.allclose(sim.alpha[near], expected, rtol=1e-12, atol=0.0)
+            assert np.sum(sim.alpha[near] != plain[near]) == (len(near) if scaled else 1)
         else:
             assert np.array_equal(sim.alpha[near], plain[near])
+
+
+def test_a_heavy_box_lands_with_the_akinci_wall_and_the_corrected_push():
+    """The resting check's box (density ratio 3) with every non-default setting the docs
+    recommend for waves. Landing, one fluid particle pinched between the box and the floor
+    got a factor 1270 times a lattice particle's; it dominated the box's share lambda, so
+    the bodies' scaling weakened every neighbour of the box 40-fold, and a fluid particle
+    ran away at 0.72 s. Capped on its own, it does not."""
+    from sph_gym.scene import solver_defaults
+
+    with solver_defaults(boundary_pressure="akinci", residual_filter=True, warm_start_steps=2,
+                         pressure_gradient="corrected"):
+        res = resting(ratio=3.0, spacing=0.025, t_end=1.0)
+    assert res.error is None, res.error
+    assert res.fluid_inside == 0
+    assert res.min_gap > 0.75, res.min_gap
 
 
 def test_crowd_of_bodies_light_heavy_dropped_touching():
