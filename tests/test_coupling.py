@@ -327,6 +327,24 @@ def test_a_heavy_box_lands_with_the_akinci_wall_and_the_corrected_push():
     assert res.min_gap > 0.75, res.min_gap
 
 
+@pytest.mark.parametrize("ratio,y0", [(2.4, 0.6), (4.0, 0.3), (4.0, 0.6)])
+def test_a_heavy_circle_slams_into_a_thin_layer_of_fluid(ratio, y0):
+    """A circle 0.12 m across, of density ratio 2.4 or 4, dropped from 0.3 or 0.6 m into
+    water 0.08 m deep, at the default settings. Squeezing the last rows of fluid under it
+    made a solve's Jacobi iteration diverge, and these three drops ran away within 0.33 s.
+    The solve now takes back iterations that made its error grow and starts again at
+    half the weight (sph_gym.solvers.dfsph.DIVERGED_GROWTH). They run 1 s, and the circle
+    ends on the floor. (The same drop at ratio 8 from 0.3 m still runs away: the solve
+    does not converge at any weight there; docs/validation.md.)"""
+    sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                           blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.08))],
+                           bodies=[Body(parts=[Circle(center=(0.5, y0), radius=0.06)],
+                                        density=1000.0 * ratio)]))
+    sim.run(until=1.0)
+    assert abs(sim.body_pos[0, 1] - 0.06) < 0.5 * 0.025, sim.body_pos[0]
+    assert np.all(sim.positions[:, 1] > -sim.scene.boundary_depth)
+
+
 def test_crowd_of_bodies_light_heavy_dropped_touching():
     """Five bodies (density ratios 0.1 to 3), two dropped in, one touching a wall: stable,
     no fluid through a surface, no solid inside another, floaters afloat, the heavy one

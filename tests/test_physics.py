@@ -376,6 +376,26 @@ def _deep_column(boundary_pressure, dt_max=1e-3):
     return res
 
 
+def test_a_diverging_jacobi_iteration_is_taken_back_and_damped():
+    """sph_gym.solvers.dfsph.solve: a solve whose mean error grows DIVERGED_GROWTH times
+    above the one it started from takes its iterations back and starts again at half the
+    Jacobi weight. At weight 3 (outside the settings' range, set behind the validation's
+    back) every iteration overshoots: before this, the first step threw the fluid 1e16 m
+    out of the tank. Now every step holds the density tolerance and no particle is faster
+    than the free fall from the column's height (the tank, released without a gravity ramp,
+    still sloshes at 1 s: 0.25 m/s at its fastest, 0.06 m/s at weight 1)."""
+    from sph_gym.solvers.dfsph import MAX_RESTARTS
+
+    assert 3.0 * 0.5**MAX_RESTARTS < 1.0  # the last restart's weight converges
+    sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(0.5, 0.5)),
+                           blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.5, 0.3))]))
+    sim.scene.solver.jacobi_weight = 3.0
+    infos = sim.run(until=1.0)
+    assert max(i.density_error for i in infos) <= sim.scene.solver.max_density_error
+    assert np.max(np.hypot(*sim.velocities.T)) < math.sqrt(2.0 * 9.81 * 0.3)
+    assert not np.any(sim.positions < -0.025) and not np.any(sim.positions > 0.525)
+
+
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): with the mirrored boundary pressure (the default) a column twice as "
     "deep as the quick check's keeps moving: the max speed at the end is 5.6 % of "

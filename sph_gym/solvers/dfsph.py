@@ -45,6 +45,11 @@ from ..jit import kernel
 # this many means a free surface (SPlisHSPlasH uses the same kind of cut)
 MIN_NEIGHBORS_DIVERGENCE = 7
 WARM_START = (1.0, 0.5)  # fraction of last step's K applied first, per mode
+# a solve whose mean error grows this many times above the one it started from (or that ends
+# above it) has its iterations taken back and starts again at half the Jacobi weight, at
+# most MAX_RESTARTS times
+DIVERGED_GROWTH = 4.0
+MAX_RESTARTS = 3
 
 
 @kernel()
@@ -129,15 +134,41 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb, pos,
                 vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
     it = 0
+    first = 0  # the iteration at which this attempt began
+    err0 = 0.0
+    w = weight
+    restarts = 0
     while True:
         density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
                      corrected, rate)
-        _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res)
+        _residual(rate, rho_hat, alpha, n_nb, dt, mode, w, kappa, res)
         err = _serial_mean(res)
-        if (it >= min_it and err <= eta) or it >= max_it:
+        if it == 0:
+            err0 = err
+        if err > eta and ((it - first >= max_it and err > err0)
+                          or err > DIVERGED_GROWTH * err0):
+            # the iterations made it worse: take them back, and start again at half the
+            # Jacobi weight (DIVERGED_GROWTH)
+            for i in range(n):
+                kappa[i] = -K[i]
+                kappa_impulse[i] -= scale * K[i]
+                K[i] = 0.0
+            apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror,
+                           kappa, scale, v, Lc, corrected)
+            push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of,
+                        xb, pos, vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
+            if restarts == MAX_RESTARTS:
+                return it, err0
+            restarts += 1
+            w *= 0.5
+            first = it
+            density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
+                         corrected, rate)
+            _residual(rate, rho_hat, alpha, n_nb, dt, mode, w, kappa, res)
+        elif (it >= min_it and err <= eta) or it - first >= max_it:
             return it, err
         if filt:  # rate is free until the next prediction
-            _filter_residual(ff_start, ff_idx, ff_w, res, alpha, dt, weight, rate, kappa)
+            _filter_residual(ff_start, ff_idx, ff_w, res, alpha, dt, w, rate, kappa)
         apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa,
                        scale, v, Lc, corrected)
         push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of, xb,
