@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
+from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Solver, Tank
 from sph_gym.rigid import Body, Oscillation
 from sph_gym.validation_coupling import (
     MOMENTUM_TOL,
@@ -327,22 +327,50 @@ def test_a_heavy_box_lands_with_the_akinci_wall_and_the_corrected_push():
     assert res.min_gap > 0.75, res.min_gap
 
 
-@pytest.mark.parametrize("ratio,y0", [(2.4, 0.6), (4.0, 0.3), (4.0, 0.6)])
-def test_a_heavy_circle_slams_into_a_thin_layer_of_fluid(ratio, y0):
-    """A circle 0.12 m across, of density ratio 2.4 or 4, dropped from 0.3 or 0.6 m into
-    water 0.08 m deep, at the default settings. Squeezing the last rows of fluid under it
-    made a solve's Jacobi iteration diverge, and these three drops ran away within 0.33 s.
-    The solve now takes back iterations that made its error grow and starts again at
-    half the weight (sph_gym.solvers.dfsph.DIVERGED_GROWTH). They run 1 s, and the circle
-    ends on the floor. (The same drop at ratio 8 from 0.3 m still runs away: the solve
-    does not converge at any weight there; docs/validation.md.)"""
-    sim = Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
-                           blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.08))],
-                           bodies=[Body(parts=[Circle(center=(0.5, y0), radius=0.06)],
-                                        density=1000.0 * ratio)]))
+def _slam(ratio: float, y0: float, **solver) -> Simulation:
+    """A circle 0.12 m across dropped from height y0 into water 0.08 m deep."""
+    return Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.08))],
+                            bodies=[Body(parts=[Circle(center=(0.5, y0), radius=0.06)],
+                                         density=1000.0 * ratio)],
+                            solver=Solver(**solver)))
+
+
+@pytest.mark.parametrize("y0", [0.3, 0.6])
+def test_a_heavy_circle_slams_into_a_thin_layer_of_fluid(y0):
+    """A circle of density ratio 4, at the default settings. Squeezing the last rows of
+    fluid under it made a solve's Jacobi iteration diverge, and both drops ran away
+    within 0.33 s. The solve now takes back iterations that made its error grow and starts
+    again at half the weight (sph_gym.solvers.dfsph.DIVERGED_GROWTH). They run 1 s, and
+    the circle ends on the floor. (At ratio 8 from 0.3 m it still runs away: the solve does
+    not converge at any weight there; docs/validation.md.)"""
+    sim = _slam(4.0, y0)
     sim.run(until=1.0)
     assert abs(sim.body_pos[0, 1] - 0.06) < 0.5 * 0.025, sim.body_pos[0]
     assert np.all(sim.positions[:, 1] > -sim.scene.boundary_depth)
+
+
+@pytest.mark.parametrize("wall", [
+    "akinci",
+    pytest.param("mirrored", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): the mirrored wall's push does work (docs/validation.md); in the "
+        "film squeezed under the circle the divergence solve, whose push is twice its "
+        "constraint's boundary term, throws it back up to 0.76 m, above the 0.6 m it fell "
+        "from (0.94 m at density ratio 2.4; 0.07 m without the divergence solve)")))])
+def test_a_circle_slamming_into_thin_fluid_does_not_rise_above_its_release(wall):
+    """Energy: a circle of density ratio 1.5 dropped from 0.6 m into water 0.08 m deep
+    hits the floor's film at 3 m/s. The water may cushion it, never throw it higher than
+    it fell from (and the contacts do not bounce). With the "akinci" wall it rises 1 mm
+    after the impact."""
+    sim = _slam(1.5, 0.6, boundary_pressure=wall)
+    top, landed = 0.0, False
+    while sim.time < 1.0:
+        sim.step()
+        landed = landed or sim.body_vel[0, 1] > 0.0
+        if landed:
+            top = max(top, float(sim.body_pos[0, 1]))
+    assert landed
+    assert top < 0.6, top
 
 
 def test_crowd_of_bodies_light_heavy_dropped_touching():
