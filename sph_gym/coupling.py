@@ -126,12 +126,13 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
     solve). So where the lambdas of the bodies a particle touches sum to more than
     ``BODY_SHARE_MAX``, its factor is multiplied by BODY_SHARE_MAX / (that sum): bodies
     down to a density ratio of about 0.3 keep the factor as it was, bit for bit, and
-    lighter ones converge. Before that, a particle whose own share mu_i = alpha_i w_i^T C
-    w_i (summed over its neighbours, the trace T_b = sum_i mu_i bounds lambda_b) exceeds
-    both 2 and all the others' shares together, T_b - mu_i, is capped at the larger of
-    those two: a particle pinched between a body and a wall has a factor hundreds of times
-    a lattice particle's (its density hardly changes under its own pressure) and would
-    otherwise make lambda_b, and so the scaling of every neighbour of the body, its own.
+    lighter ones converge. Before that, each particle's own share of a body's response,
+    mu_i = alpha_i w_i^T C w_i (the shares of b's neighbours sum to the trace T_b, which
+    bounds lambda_b), is capped at the larger of 2 and T_b - mu_i, all the other shares
+    together. Only a pinched particle has a share that large: between a body and a wall
+    its factor is hundreds of times a lattice particle's (its density hardly changes under
+    its own pressure), and it would otherwise make lambda_b, and so the scaling of every
+    neighbour of the body, its own.
     (Dividing every factor by 1 + lambda, the linear problem's choice, left a heavy box
     on a film of fluid above the floor at every release angle; so did a Gershgorin
     row-sum bound, which counts the fluid on every side as pushing the same way.) The

@@ -109,8 +109,12 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     (``_filter_residual``, weights ``ff_w``), and ``two_step`` warm-starts from the mean
     of the last two steps' increments (``K_old`` holds the older ones). ``corrected``: the
     density rate and the push with the gradient correction ``Lc``
-    (sph_gym.fluid.gradient_correction). Returns
-    (iterations, final mean error)."""
+    (sph_gym.fluid.gradient_correction). An attempt whose mean error grows
+    ``DIVERGED_GROWTH`` times above the one after the warm start, or ends its
+    ``max_it`` iterations above it, is taken back (one push with the negated sum of its
+    increments, which the bodies take too) and the solve starts again at half the Jacobi
+    weight, at most ``MAX_RESTARTS`` times; after the last, the warm-started state stays.
+    Returns (iterations, final mean error)."""
     scale = dt if mode == 0 else 1.0
     n = K.shape[0]
     mass_mirror = mass * mirror
@@ -157,7 +161,7 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
                            kappa, scale, v, Lc, corrected)
             push_bodies(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, kappa, scale, body_of,
                         xb, pos, vel, omega, inv_mass, inv_inertia, J, L, dynamic_particles, vb)
-            if restarts == MAX_RESTARTS:
+            if restarts == MAX_RESTARTS or err0 <= eta:
                 return it, err0
             restarts += 1
             w *= 0.5
