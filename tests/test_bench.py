@@ -312,3 +312,29 @@ def test_held_bytes_counts_each_array_once():
     assert held >= work + sim.x.nbytes + sim.v.nbytes + sim.xb.nbytes
     sim.step()  # the compiled step's argument tuples hold the same arrays
     assert held_bytes(sim) == held
+
+
+def _benchmark_script(name: str):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_slam_sweep_runs_and_refuses_bad_settings(capsys):
+    """benchmarks/slams.py: two random drops run and print the count with the command
+    that reproduces it; an unknown or out-of-range setting is refused before any drop."""
+    slams = _benchmark_script("slams")
+    assert slams.main(["random", "--seed", "0", "--drops", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "of 2 drops stopped" in out
+    assert "reproduce: python benchmarks/slams.py random --seed 0 --drops 2" in out
+    for bad, message in ((["--set", "bogus=1"], "unknown solver setting bogus"),
+                         (["--set", "cfl=3"], "cfl"), (["--drops", "0"], "at least 1")):
+        with pytest.raises(SystemExit):
+            slams.main(["random", *bad])
+        assert message in capsys.readouterr().err
