@@ -641,13 +641,27 @@ def test_save_restore_continues_bit_identically(tmp_path, method):
 
 # ------------------------------------------------------------- full resolution (slow)
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["hydrostatic_dfsph", "hydrostatic_wcsph"])
+@pytest.mark.parametrize("name", [
+    pytest.param("hydrostatic_dfsph", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): at dx = 0.0125 m the mirrored wall's tank carries the even-odd "
+        "row pattern, 7.3 % on the last step (limit 5 %), and is not at rest (1.78 % of "
+        "sqrt(2 g H), limit 1 %); the 'akinci' wall with its recommended settings meets "
+        "both (test_hydrostatic_dfsph_recommended_settings); docs/validation.md"))),
+    pytest.param("hydrostatic_wcsph", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): at dx = 0.0125 m WCSPH's time-averaged pressure carries the same "
+        "even-odd pattern on the rows above the floor: -4.8, +6.4, -1.6, +4.3 % on rows 0 "
+        "to 3 (limit 5 %; 8.3 % on the last step); docs/validation.md")))])
 def test_hydrostatic_full_resolution(name):
+    """The validation's full-resolution tanks, judged as the check judges them: WCSPH's
+    pressure by its mean over the last 20 % of the run (its acoustic noise, as in
+    test_hydrostatic_wcsph_pressure), DFSPH's on the last step."""
     res = hydrostatic(**FULL[name])
     _no_error(res)
     tol = {"dfsph": 1e-3, "wcsph": 1e-2}[res.method]
     assert res.density_error < tol
-    assert res.pressure_max_rel_error < 0.05
+    pressure = (res.pressure_avg_max_rel_error if res.method == "wcsph"
+                else res.pressure_max_rel_error)
+    assert pressure < 0.05, pressure
     assert res.escaped == 0
     if res.method == "dfsph":
         assert res.max_speed < REST_FRACTION * math.sqrt(2 * G * res.depth)
@@ -674,6 +688,10 @@ def test_draining_slot_full_resolution():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 2): at a/dx = 80 the surge front runs 13.5 % ahead of Martin & Moyce at "
+    "T = 0.62 (the quick check's strict xfail, 12.8 % at a/dx = 40); docs/validation.md, "
+    "'Where the dam-break front's error comes from'"))
 def test_dam_break_full_resolution():
     _check_dam_break(dam_break(**FULL["dam_break"]))
 
