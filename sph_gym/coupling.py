@@ -105,6 +105,13 @@ def _largest_eigenvalue(a00, a01, a02, a11, a12, a22):
 
 
 @njit(cache=True)
+def _share(a, w, b, mass_mirror, inv_mass, inv_inertia):
+    """A fluid particle's share of body b's response, a w^T C w (body_factor)."""
+    return a * mass_mirror * (inv_mass[b] * (w[b, 0] * w[b, 0] + w[b, 1] * w[b, 1])
+                              + inv_inertia[b] * w[b, 2] * w[b, 2])
+
+
+@njit(cache=True)
 def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos, inv_mass,
                 inv_inertia, alpha):
     """The DFSPH factor of the fluid next to dynamic bodies, with the bodies' give in it.
@@ -172,9 +179,7 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
                 scale = 1.0
                 for q in range(start, p):
                     b = body_of[fb_idx[pair_s[q]]]
-                    mu = alpha[i] * mass_mirror * (
-                        inv_mass[b] * (w[b, 0] * w[b, 0] + w[b, 1] * w[b, 1])
-                        + inv_inertia[b] * w[b, 2] * w[b, 2])
+                    mu = _share(alpha[i], w, b, mass_mirror, inv_mass, inv_inertia)
                     cap = max(BODY_SHARE_MAX, trace[b] - mu)
                     if mu > cap:
                         scale = min(scale, cap / mu)
@@ -188,9 +193,7 @@ def body_factor(pair_i, pair_s, fb_idx, fb_gw, Vb, mass_mirror, body_of, xb, pos
                 seen[b] = False
                 a = alpha[i]
                 if rep == 0:
-                    trace[b] += a * mass_mirror * (
-                        inv_mass[b] * (w[b, 0] * w[b, 0] + w[b, 1] * w[b, 1])
-                        + inv_inertia[b] * w[b, 2] * w[b, 2])
+                    trace[b] += _share(a, w, b, mass_mirror, inv_mass, inv_inertia)
                 elif rep == 1:
                     G[b, 0] += a * w[b, 0] * w[b, 0]
                     G[b, 1] += a * w[b, 0] * w[b, 1]

@@ -166,10 +166,8 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
             restarts += 1
             w *= 0.5
             first = it
-            density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
-                         corrected, rate)
-            _residual(rate, rho_hat, alpha, n_nb, dt, mode, w, kappa, res)
-        elif (it >= min_it and err <= eta) or it - first >= max_it:
+            continue  # predict again, at the new weight
+        if (it >= min_it and err <= eta) or it - first >= max_it:
             return it, err
         if filt:  # rate is free until the next prediction
             _filter_residual(ff_start, ff_idx, ff_w, res, alpha, dt, w, rate, kappa)
