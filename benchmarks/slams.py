@@ -27,20 +27,14 @@ import warnings
 
 import numpy as np
 
-from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, SimulationError, Solver, Tank
-from sph_gym.rigid import Body
+from sph_gym import Box, Circle, Simulation, SimulationError, Solver
 from sph_gym.validation import _setting
+from sph_gym.validation_coupling import highest_after_impact, slam_scene
 
 SPACING = 0.025
 T_END = 1.0
 REBOUND_DROPS = ((0.08, 1.5, 0.6), (0.08, 2.4, 0.6), (0.05, 2.4, 0.6), (0.08, 4.0, 0.6),
                  (0.08, 1.5, 0.3))  # water depth (m), density ratio, release height (m)
-
-
-def _scene(part, depth: float, ratio: float, solver: dict) -> Scene:
-    return Scene(spacing=SPACING, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
-                 blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, depth))],
-                 bodies=[Body(parts=[part], density=1000.0 * ratio)], solver=Solver(**solver))
 
 
 def grid_drops():
@@ -71,7 +65,7 @@ def random_drops(seed: int, n: int):
 def run_drops(drops, solver: dict) -> list[tuple[str, str | None]]:
     out = []
     for label, part, depth, ratio in drops:
-        sim = Simulation(_scene(part, depth, ratio, solver))
+        sim = Simulation(slam_scene(part, depth, ratio, SPACING, **solver))
         try:
             sim.run(until=T_END)
             out.append((label, None))
@@ -83,14 +77,11 @@ def run_drops(drops, solver: dict) -> list[tuple[str, str | None]]:
 def rebound(solver: dict) -> list[tuple[str, float, str | None]]:
     out = []
     for depth, ratio, y0 in REBOUND_DROPS:
-        sim = Simulation(_scene(Circle(center=(0.5, y0), radius=0.06), depth, ratio, solver))
-        top, up, error = -math.inf, False, None
+        sim = Simulation(slam_scene(Circle(center=(0.5, y0), radius=0.06), depth, ratio,
+                                    SPACING, **solver))
+        top, error = -math.inf, None
         try:
-            while sim.time < T_END:
-                sim.step()
-                up = up or sim.body_vel[0, 1] > 0.0
-                if up:
-                    top = max(top, float(sim.body_pos[0, 1]))
+            top, _ = highest_after_impact(sim, T_END)
         except SimulationError as e:
             error = str(e)
         out.append((f"ratio {ratio:g}, from {y0:g} m onto {depth:g} m", top, error))

@@ -675,3 +675,23 @@ def light_body_sweep(seed: int = 2, n: int = 80, t_end: float = 1.0) -> list[Swe
         runs.append(SweepRun(index=index, spacing=scene.spacing, bodies=names, error=error,
                              unresolved=unresolved))
     return runs
+
+
+def slam_scene(part, depth: float, ratio: float, spacing: float = 0.025, **solver) -> Scene:
+    """A heavy body ``part`` of density ratio ``ratio`` over water ``depth`` deep in a tank
+    1 m wide and tall (benchmarks/slams.py; docs/validation.md, "Slams")."""
+    return Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                 blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, depth))],
+                 bodies=[Body(parts=[part], density=1000.0 * ratio)], solver=Solver(**solver))
+
+
+def highest_after_impact(sim: Simulation, t_end: float) -> tuple[float, bool]:
+    """Step ``sim`` to ``t_end``; the highest centre of its body 0 once it first moved up
+    (-inf if it never did), and whether it did."""
+    top, up = -math.inf, False
+    while sim.time < t_end:
+        sim.step()
+        up = up or sim.body_vel[0, 1] > 0.0
+        if up:
+            top = max(top, float(sim.body_pos[0, 1]))
+    return top, up

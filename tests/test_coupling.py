@@ -7,16 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Solver, Tank
+from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
 from sph_gym.rigid import Body, Oscillation
 from sph_gym.validation_coupling import (
     MOMENTUM_TOL,
     archimedes,
     body_outline,
     crowd,
+    highest_after_impact,
     light_body_sweep,
     momentum,
     resting,
+    slam_scene,
     still_water_level,
 )
 
@@ -329,11 +331,8 @@ def test_a_heavy_box_lands_with_the_akinci_wall_and_the_corrected_push():
 
 def _slam(ratio: float, y0: float, **solver) -> Simulation:
     """A circle 0.12 m across dropped from height y0 into water 0.08 m deep."""
-    return Simulation(Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
-                            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.08))],
-                            bodies=[Body(parts=[Circle(center=(0.5, y0), radius=0.06)],
-                                         density=1000.0 * ratio)],
-                            solver=Solver(**solver)))
+    return Simulation(slam_scene(Circle(center=(0.5, y0), radius=0.06), 0.08, ratio,
+                                 **solver))
 
 
 @pytest.mark.parametrize("y0", [0.3, 0.6])
@@ -362,13 +361,7 @@ def test_a_circle_slamming_into_thin_fluid_does_not_rise_above_its_release(wall)
     hits the floor's film at 3 m/s. The water may cushion it, never throw it higher than
     it fell from (and the contacts do not bounce). With the "akinci" wall it rises 1 mm
     after the impact."""
-    sim = _slam(1.5, 0.6, boundary_pressure=wall)
-    top, landed = 0.0, False
-    while sim.time < 1.0:
-        sim.step()
-        landed = landed or sim.body_vel[0, 1] > 0.0
-        if landed:
-            top = max(top, float(sim.body_pos[0, 1]))
+    top, landed = highest_after_impact(_slam(1.5, 0.6, boundary_pressure=wall), 1.0)
     assert landed
     assert top < 0.6, top
 
