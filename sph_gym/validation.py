@@ -46,6 +46,10 @@ FRONT_TOL = 0.10  # max relative error of the surge front Z at the experimental 
 WAVE_PERIOD_TOL = 0.02  # standing wave: period against linear theory
 VORTEX_KEEP_TOL = 0.5  # cell vortex: least amplitude over the viscous decay's, over 1 s
 VORTEX_SAMPLE = 0.05  # s, cell vortex: time between samples of the cell's amplitude
+# free slip: the momentum a gliding slab loses to the floor, over what a no-slip floor
+# (Stokes' first problem at the fluid's viscosity) would take in the same time
+SLIP_DRAG_TOL = 0.01
+SLIP_SAMPLE = 0.05  # s, free slip: time between samples of the slab's momentum
 SLOT_CONTRACTION = math.pi / (math.pi + 2.0)  # a jet from a slot in a wall (Kirchhoff)
 DISCHARGE_TOL = 0.05  # torricelli: discharge coefficient against SLOT_CONTRACTION, relative
 WALL_VOLUME_TOL = 1e-12  # relative, interior particles of a straight wall
@@ -84,6 +88,7 @@ QUICK = {
     "dam_break": dict(spacing=0.0125),
     "standing_wave": dict(spacing=0.02),
     "cell_vortex": dict(spacing=0.02),
+    "free_slip": dict(spacing=0.025),
     "wall_volume": dict(spacing=0.025),
     "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
@@ -101,6 +106,7 @@ FULL = {
     "dam_break": dict(spacing=0.00625),
     "standing_wave": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "cell_vortex": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
+    "free_slip": dict(spacing=0.01),
     "wall_volume": dict(spacing=0.0125),
     "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
@@ -774,6 +780,125 @@ def plot_cell_vortex(res: CellVortexResult, path: Path) -> None:
     plt.close(fig)
 
 
+@dataclass
+class FreeSlipResult:
+    """Figures of :func:`free_slip`."""
+
+    spacing: float
+    speed: float  # m/s, the slab's initial speed U
+    depth: float  # m, the slab's depth H
+    t_end: float
+    viscosity: float  # m^2/s, the fluid's
+    boundary_pressure: str
+    friction: float = 0.0  # the fluid's Akinci wall friction
+    n_fluid: int = 0
+    error: str | None = None
+    steps: int = 0
+    wall_seconds: float = 0.0
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s
+    mean: np.ndarray = field(default_factory=lambda: np.zeros(0))  # middle's mean vx / U
+    floor: np.ndarray = field(default_factory=lambda: np.zeros(0))  # its floor rows' / U
+    speed_lost: float = math.nan  # mean of 1 - mean / U over the samples
+    no_slip_lost: float = math.nan  # the same for a no-slip floor (Stokes)
+    drag_ratio: float = math.nan  # speed_lost / no_slip_lost
+
+    name = "free_slip"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.time) >= 4
+        return [
+            Measure("momentum lost to the floor / a no-slip floor's (Stokes)", self.drag_ratio,
+                    "0 (free slip)", f"< {SLIP_DRAG_TOL:g}",
+                    ok and abs(self.drag_ratio) < SLIP_DRAG_TOL),
+            Measure("speed lost by the slab's middle, mean over the samples",
+                    100.0 * self.speed_lost, "0", "reported", None, "% of U"),
+            Measure("floor rows' mean speed / U at the end",
+                    float(self.floor[-1]) if len(self.floor) else math.nan, "1", "reported",
+                    None),
+        ]
+
+
+def _stokes_loss(t, nu: float, depth: float):
+    """The share of its speed a layer ``depth`` deep has lost by ``t`` to a no-slip floor
+    (Stokes' first problem: wall stress ``rho U sqrt(nu / (pi t))``)."""
+    return 2.0 * np.sqrt(nu * np.asarray(t, dtype=np.float64) / math.pi) / depth
+
+
+def free_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
+              t_end: float = 0.4, friction: float = 0.0,
+              solver: dict | None = None) -> FreeSlipResult:
+    """Does a wall without friction let fluid glide along it? A slab of fluid ``depth``
+    deep and 50 depths long, in a tank 60 depths long, starts moving along the floor at
+    ``speed`` (gravity on from the start). Nothing but the floor can change the mean
+    speed of its middle (the 30 depths around its centre, which moves with it, out of
+    reach of the collapse of its ends over the run): a free-slip floor takes nothing, a
+    no-slip one what Stokes' first problem gives at the fluid's viscosity, ``2 sqrt(nu t /
+    pi) / H`` of ``U`` by ``t``. The middle's mean speed is sampled every ``SLIP_SAMPLE``
+    s; the speed it lost (``1 - vx / U``, averaged over the samples, which smooths the
+    slab's bouncing) is judged against what a no-slip floor takes at the same samples.
+    ``friction`` is the fluid's Akinci wall friction (``Fluid.boundary_friction``, none by
+    default); ``solver`` sets :class:`sph_gym.scene.Solver` fields (e.g. the boundary
+    model)."""
+    H, U = float(depth), float(speed)
+    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(60.0 * H, 3.0 * H)),
+                  solver=Solver(**(solver or {})),
+                  blocks=[FluidBlock(lo=(5.0 * H, 0.0), hi=(55.0 * H, H), velocity=(U, 0.0))])
+    scene.fluid.boundary_friction = float(friction)
+    sim = Simulation(scene)
+    nu = float(scene.fluid.viscosity)
+    res = FreeSlipResult(spacing=spacing, speed=U, depth=H, t_end=t_end, viscosity=nu,
+                         friction=float(friction),
+                         boundary_pressure=scene.solver.boundary_pressure, n_fluid=sim.n_fluid)
+    times, mean, floor = [], [], []
+    t_start = time.perf_counter()
+    try:
+        for t in np.arange(SLIP_SAMPLE, t_end + 1e-9, SLIP_SAMPLE):
+            sim.advance(float(t))
+            x, vx = sim.positions, sim.velocities[:, 0]
+            middle = np.abs(x[:, 0] - 30.0 * H - U * sim.time) < 15.0 * H
+            low = middle & (x[:, 1] < 2.0 * spacing)
+            times.append(sim.time)
+            mean.append(float(vx[middle].mean()) / U)
+            floor.append(float(vx[low].mean()) / U)
+    except SimulationError as e:
+        res.error = str(e)
+    res.wall_seconds = time.perf_counter() - t_start
+    res.steps = sim.step_count
+    if res.error is not None:
+        return res
+    res.time, res.mean, res.floor = np.array(times), np.array(mean), np.array(floor)
+    res.speed_lost = float(np.mean(1.0 - res.mean))
+    res.no_slip_lost = float(np.mean(_stokes_loss(res.time, nu, H)))
+    res.drag_ratio = res.speed_lost / res.no_slip_lost
+    return res
+
+
+def plot_free_slip(res: FreeSlipResult, path: Path) -> None:
+    """The middle's mean speed and its floor rows' against time, with a no-slip floor's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    if len(res.time):
+        t = np.linspace(0.0, res.time[-1], 100)
+        ax.plot(np.r_[0.0, res.time], np.r_[1.0, res.mean], "o-", ms=3, color="C0",
+                label="slab's middle, mean vx / U")
+        ax.plot(np.r_[0.0, res.time], np.r_[1.0, res.floor], "s-", ms=3, color="C1",
+                label="its floor rows")
+        ax.plot(t, 1.0 - _stokes_loss(t, res.viscosity, res.depth), "k--", lw=1,
+                label=f"no-slip floor (Stokes), nu = {res.viscosity:g} m^2/s")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("vx / U")
+    ax.set_title(f"Free slip, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m: drag "
+                 f"{res.drag_ratio:.3g} of a no-slip floor's")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_standing_wave(res: StandingWaveResult, path: Path) -> None:
     """The mode's moment against time, with the linear-theory oscillation of the same
     first swing and the viscous decay."""
@@ -1116,6 +1241,8 @@ CHECKS = {
                       "Standing wave, first sloshing mode (linear theory)"),
     "cell_vortex": (cell_vortex, plot_cell_vortex,
                     "Cell vortex, a steady flow that only viscosity may decay"),
+    "free_slip": (free_slip, plot_free_slip,
+                  "Free slip, fluid gliding along a wall without friction"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     "torricelli": (torricelli, plot_torricelli,
@@ -1169,6 +1296,18 @@ def _describe(name: str, res) -> str:
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Amplitude: the "
                 f"velocity field projected on the cell, every {VORTEX_SAMPLE:g} s for "
                 f"{res.duration:g} s.")
+    if name == "free_slip":
+        return (f"DFSPH, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m "
+                f"({res.n_fluid} fluid particles), viscosity {res.viscosity:g} m^2/s, "
+                + (f"wall friction {res.friction:g}" if res.friction else "no wall friction")
+                + f": a slab {res.depth:g} m deep and {50 * res.depth:g} m long "
+                f"starts gliding at {res.speed:g} m/s along the floor of a tank "
+                f"{60 * res.depth:g} m long, {res.t_end:g} s in {res.steps} steps "
+                f"({res.wall_seconds:.1f} s wall). The mean horizontal speed of the middle "
+                f"{30 * res.depth:g} m of the slab (moving with it) every {SLIP_SAMPLE:g} s; "
+                "the speed it lost, averaged over the samples, against what a no-slip floor "
+                "takes at the same times, 2 sqrt(nu t / pi) / H of U (Stokes' first "
+                "problem).")
     if name == "torricelli":
         return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "
                 f"{res.viscosity:g} m^2/s: a vessel {res.width:g} m wide, filled "

@@ -32,6 +32,7 @@ from sph_gym.validation import (
     WAVE_PERIOD_TOL,
     cell_vortex,
     dam_break,
+    free_slip,
     hydrostatic,
     standing_wave,
     torricelli,
@@ -555,6 +556,32 @@ def test_cell_vortex_does_not_spring_back(gradient):
     _no_error(res)
     assert len(res.time) >= 20
     assert res.min_ratio >= VORTEX_KEEP_TOL, (res.min_ratio, res.mode.round(3).tolist())
+
+
+@pytest.mark.parametrize("boundary", [
+    "mirrored",
+    pytest.param("akinci", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): the \"akinci\" wall, sampled every half spacing and seen through "
+        "its short kernel, drags fluid gliding along it, 2 to 3 % of a no-slip floor's "
+        "drag; see docs/validation.md, \"Free slip\""))),
+])
+def test_wall_without_friction_lets_fluid_glide(boundary):
+    """A slab gliding along a floor without friction keeps its speed: the speed its middle
+    loses is under 1 % of what a no-slip floor takes (Stokes' first problem at the
+    fluid's viscosity; measured with the mirrored wall: 0.17 %)."""
+    res = free_slip(**QUICK["free_slip"], solver={"boundary_pressure": boundary})
+    _no_error(res)
+    assert len(res.time) >= 8
+    assert res.no_slip_lost > 0.1  # the no-slip reference is a real drag at this viscosity
+    assert abs(res.drag_ratio) < 0.01, (res.drag_ratio, res.mean.round(4).tolist())
+
+
+def test_free_slip_check_sees_wall_friction():
+    """The same slab over a floor with Akinci friction (sigma 0.5) loses a clear share of
+    a no-slip floor's drag, so the free-slip check can tell the two apart."""
+    res = free_slip(**QUICK["free_slip"], friction=0.5)
+    _no_error(res)
+    assert res.drag_ratio > 0.05, res.drag_ratio
 
 
 def test_gradient_correction_is_exact_on_any_arrangement():
