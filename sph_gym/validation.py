@@ -807,7 +807,7 @@ class FreeSlipResult:
     def measures(self) -> list[Measure]:
         ok = self.error is None and len(self.time) >= 4
         return [
-            Measure("momentum lost to the floor / a no-slip floor's (Stokes)", self.drag_ratio,
+            Measure("speed lost to the floor / a no-slip floor's (Stokes)", self.drag_ratio,
                     "0 (free slip)", f"< {SLIP_DRAG_TOL:g}",
                     ok and abs(self.drag_ratio) < SLIP_DRAG_TOL),
             Measure("speed lost by the slab's middle, mean over the samples",

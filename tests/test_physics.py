@@ -723,6 +723,14 @@ def test_draining_slot_full_resolution():
 
 
 @pytest.mark.slow
+def test_wall_without_friction_full_resolution():
+    """The free-slip check at dx = 0.01 m (measured: -0.14 % of a no-slip floor's)."""
+    res = free_slip(**FULL["free_slip"])
+    _no_error(res)
+    assert abs(res.drag_ratio) < 0.01, res.drag_ratio
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): at a/dx = 80 the surge front runs 13.5 % ahead of Martin & Moyce at "
     "T = 0.62 (the quick check's strict xfail, 12.8 % at a/dx = 40); docs/validation.md, "
