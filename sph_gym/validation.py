@@ -46,8 +46,8 @@ FRONT_TOL = 0.10  # max relative error of the surge front Z at the experimental 
 WAVE_PERIOD_TOL = 0.02  # standing wave: period against linear theory
 VORTEX_KEEP_TOL = 0.5  # cell vortex: least amplitude over the viscous decay's, over 1 s
 VORTEX_SAMPLE = 0.05  # s, cell vortex: time between samples of the cell's amplitude
-# free slip: the momentum a gliding slab loses to the floor, over what a no-slip floor
-# (Stokes' first problem at the fluid's viscosity) would take in the same time
+# free slip: the speed a gliding slab's middle loses to the floor, over what a no-slip
+# floor (Stokes' first problem at the fluid's viscosity) would take in the same time
 SLIP_DRAG_TOL = 0.01
 SLIP_SAMPLE = 0.05  # s, free slip: time between samples of the slab's momentum
 SLOT_CONTRACTION = math.pi / (math.pi + 2.0)  # a jet from a slot in a wall (Kirchhoff)
@@ -790,6 +790,7 @@ class FreeSlipResult:
     t_end: float
     viscosity: float  # m^2/s, the fluid's
     boundary_pressure: str
+    method: str = "dfsph"
     friction: float = 0.0  # the fluid's Akinci wall friction
     n_fluid: int = 0
     error: str | None = None
@@ -840,6 +841,9 @@ def free_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
     default); ``solver`` sets :class:`sph_gym.scene.Solver` fields (e.g. the boundary
     model)."""
     H, U = float(depth), float(speed)
+    if not (U > 0.0 and H > 0.0 and t_end >= 4 * SLIP_SAMPLE):
+        raise ValueError(f"free_slip needs speed > 0, depth > 0 and t_end >= "
+                         f"{4 * SLIP_SAMPLE:g} s, got {speed}, {depth} and {t_end}")
     scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(60.0 * H, 3.0 * H)),
                   solver=Solver(**(solver or {})),
                   blocks=[FluidBlock(lo=(5.0 * H, 0.0), hi=(55.0 * H, H), velocity=(U, 0.0))])
@@ -847,7 +851,7 @@ def free_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
     sim = Simulation(scene)
     nu = float(scene.fluid.viscosity)
     res = FreeSlipResult(spacing=spacing, speed=U, depth=H, t_end=t_end, viscosity=nu,
-                         friction=float(friction),
+                         method=scene.solver.method, friction=float(friction),
                          boundary_pressure=scene.solver.boundary_pressure, n_fluid=sim.n_fluid)
     times, mean, floor = [], [], []
     t_start = time.perf_counter()
@@ -1297,7 +1301,7 @@ def _describe(name: str, res) -> str:
                 f"velocity field projected on the cell, every {VORTEX_SAMPLE:g} s for "
                 f"{res.duration:g} s.")
     if name == "free_slip":
-        return (f"DFSPH, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m "
+        return (f"{res.method.upper()}, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m "
                 f"({res.n_fluid} fluid particles), viscosity {res.viscosity:g} m^2/s, "
                 + (f"wall friction {res.friction:g}" if res.friction else "no wall friction")
                 + f": a slab {res.depth:g} m deep and {50 * res.depth:g} m long "
