@@ -187,7 +187,8 @@ def main(argv=None) -> None:
             0.0, v, sim.grad_correction, sim.corrected), args.repeats),
         "viscosity + gravity": _best(lambda: non_pressure_acceleration(
             ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, sim.x, sim.v, sim.xb, sim.vb,
-            sim.V, sim.Vb, sim.rho_hat, gx, gy, sim.scene.fluid.viscosity, 0.0, sim.h, acc),
+            sim.V, sim.Vb, sim.rho_hat, gx, gy, sim.scene.fluid.viscosity, 0.0, sim.h, acc,
+            0.0),
             args.repeats),
     }
     work = {"neighbour lists (fluid and boundary)": (

@@ -203,8 +203,8 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
 
 @kernel()
 def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
-                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc):
-    """Gravity, fluid viscosity and Akinci boundary friction.
+                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu):
+    """Gravity, fluid viscosity, Akinci boundary friction and the wall viscosity.
 
     Viscosity: the SPH Laplacian of Monaghan (2005, eq. 6.11; Koschier et al. 2019,
     eq. 38) with kinematic viscosity ``nu``, 2D (d + 2 = 4):
@@ -213,6 +213,9 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     volumes, a_i -= sum_k Vb_k Pi_ik gradW_ik, Pi_ik = -nu_i min(v_ik . x_ik, 0) /
     (|x_ik|^2 + 0.01 h^2), nu_i = sigma h c_s / (2 rho_hat_i) with ``friction_nu = sigma h c_s / 2``
     (the rho0 of Psi_k = rho0 Vb_k cancels the rho0 of rho_i = rho0 rho_hat_i).
+    Wall viscosity (``wall_nu``, ``Fluid.boundary_viscosity``): the viscous term extended
+    to the solids' particles, with their velocities and volumes,
+        a_i += 8 wall_nu sum_k Vb_k (v_ik . x_ik) / (|x_ik|^2 + 0.01 h^2) gradW_ik .
     """
     n = x.shape[0]
     eps = 0.01 * h * h
@@ -240,8 +243,25 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
                     pi = -nui * vr / (dx * dx + dy * dy + eps)
                     ax -= Vb[k] * pi * fb_gw[s, 0]
                     ay -= Vb[k] * pi * fb_gw[s, 1]
+        if wall_nu > 0.0:
+            for s in range(fb_start[i], fb_start[i + 1]):
+                k = fb_idx[s]
+                c = wall_viscous_factor(x, v, xb, vb, Vb, wall_nu, eps, i, k)
+                ax += c * fb_gw[s, 0]
+                ay += c * fb_gw[s, 1]
         acc[i, 0] = ax
         acc[i, 1] = ay
+
+
+@njit(cache=True, inline="always")
+def wall_viscous_factor(x, v, xb, vb, Vb, wall_nu, eps, i, k):
+    """``8 wall_nu Vb_k (v_ik . x_ik) / (|x_ik|^2 + eps)``: fluid particle i's wall
+    viscosity from solid particle k is this times gradW_ik (its reaction on k, the
+    negative of it times the fluid particle's mass)."""
+    dx = x[i, 0] - xb[k, 0]
+    dy = x[i, 1] - xb[k, 1]
+    vr = (v[i, 0] - vb[k, 0]) * dx + (v[i, 1] - vb[k, 1]) * dy
+    return 8.0 * wall_nu * Vb[k] * vr / (dx * dx + dy * dy + eps)
 
 
 @kernel()

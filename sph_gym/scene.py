@@ -95,11 +95,15 @@ class Fluid:
     density: float = 1000.0  # rest density rho0, kg/m^3
     viscosity: float = 0.01  # kinematic viscosity of the SPH Laplacian, m^2/s
     boundary_friction: float = 0.0  # Akinci sigma (dimensionless) of fluid-solid friction
+    # kinematic viscosity of the fluid's viscous term extended to the solids' particles,
+    # with their velocities, m^2/s (0: none; the fluid's viscosity: a no-slip wall)
+    boundary_viscosity: float = 0.0
 
     def validate(self, key: str = "fluid") -> None:
         _number(self.density, f"{key}.density", lo=0.0, lo_open=True)
         _number(self.viscosity, f"{key}.viscosity", lo=0.0)
         _number(self.boundary_friction, f"{key}.boundary_friction", lo=0.0)
+        _number(self.boundary_viscosity, f"{key}.boundary_viscosity", lo=0.0)
 
 
 @dataclass

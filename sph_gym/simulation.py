@@ -705,6 +705,12 @@ class Simulation:
             gradient_correction(ff.start, ff.idx, ff.gw, fb.start, self.x, self.V, self.rho_hat,
                                 self.grad_correction)
 
+    def _diffusion_nu(self) -> float:
+        """The viscosity that limits the explicit step: the fluid's, or the wall's if
+        larger (Fluid.boundary_viscosity)."""
+        f = self.scene.fluid
+        return max(float(f.viscosity), float(f.boundary_viscosity))
+
     def _friction_nu(self) -> float:
         """Akinci's nu_i rho_i: sigma h c_s / 2 (eq. 12)."""
         s = self.scene
@@ -718,7 +724,7 @@ class Simulation:
         non_pressure_acceleration(ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, self.x,
                                   self.v, self.xb, self.vb, self.V, self.Vb, self.rho_hat,
                                   gx, gy, s.fluid.viscosity, friction_nu,
-                                  self.h, self.acc)
+                                  self.h, self.acc, float(s.fluid.boundary_viscosity))
 
     def _time_step(self) -> float:
         """CFL: dt = cfl dx / v_max over fluid (after this step's forces) and boundary."""
@@ -737,7 +743,7 @@ class Simulation:
                                      PRESSURE_PEAK_DECAY * self.pressure_peak)
             vmax = max(vmax, sv.pressure_cfl * math.sqrt(self.pressure_peak / self.rho0))
         dt = sv.cfl * self.scene.spacing / vmax if vmax > 0 else sv.dt_max
-        nu = self.scene.fluid.viscosity
+        nu = self._diffusion_nu()
         if nu > 0.0:
             # explicit viscosity is a diffusion: dt <= C h^2 / nu (Monaghan 1992, Morris et
             # al. 1997), C for our support h; above it the fluid next to walls blows up
@@ -813,9 +819,10 @@ class Simulation:
         else:
             solver = (np.zeros(0), np.zeros(0), np.zeros(0), sol._kappa, sol._res, np.zeros(0))
         nu = float(s.fluid.viscosity)
+        nu_dt = self._diffusion_nu()
         ts = (float(METHOD_CODES[sv.method]), float(s.speed_of_sound),
-              float(sv.pressure_cfl), float(sv.cfl), float(s.spacing), nu,
-              VISCOUS_CFL * self.h * self.h / nu if nu > 0.0 else math.inf,
+              float(sv.pressure_cfl), float(sv.cfl), float(s.spacing), nu_dt,
+              VISCOUS_CFL * self.h * self.h / nu_dt if nu_dt > 0.0 else math.inf,
               float(sv.dt_min), float(sv.dt_max), PRESSURE_PEAK_DECAY, float(self.rho0))
         if self._tank_particles_box is None:
             box = (0.0, 0.0, 0.0, 0.0, 0.0)
@@ -835,7 +842,8 @@ class Simulation:
                   np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64),
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
-                  bool(sv.warm_start_steps == 2), self.corrected)
+                  bool(sv.warm_start_steps == 2), self.corrected,
+                  float(s.fluid.boundary_viscosity))
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work
 
     def _grow_work(self) -> None:
@@ -936,7 +944,8 @@ class Simulation:
             friction = np.zeros_like(self.xb)
             friction_reaction(self.fb.start, self.fb.idx, self.fb.gw, self.x, self.v, self.xb,
                               self.vb, self.rho_hat, self.Vb, self.mass, self._friction_nu(),
-                              self.h, self.first_body_particle, friction)
+                              self.h, self.first_body_particle, friction,
+                              float(self.scene.fluid.boundary_viscosity))
         dt = self._time_step()
         kick(self.v, self.acc, dt)
         strong = self.solver.couples_bodies

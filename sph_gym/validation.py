@@ -50,6 +50,8 @@ VORTEX_SAMPLE = 0.05  # s, cell vortex: time between samples of the cell's ampli
 # floor (Stokes' first problem at the fluid's viscosity) would take in the same time
 SLIP_DRAG_TOL = 0.01
 SLIP_SAMPLE = 0.05  # s, free slip: time between samples of the slab's momentum
+# no slip (the wall viscosity at the fluid's): the speed the slab loses against Stokes'
+NO_SLIP_TOL = 0.1
 SLOT_CONTRACTION = math.pi / (math.pi + 2.0)  # a jet from a slot in a wall (Kirchhoff)
 DISCHARGE_TOL = 0.05  # torricelli: discharge coefficient against SLOT_CONTRACTION, relative
 WALL_VOLUME_TOL = 1e-12  # relative, interior particles of a straight wall
@@ -89,6 +91,7 @@ QUICK = {
     "standing_wave": dict(spacing=0.02),
     "cell_vortex": dict(spacing=0.02),
     "free_slip": dict(spacing=0.025),
+    "no_slip": dict(spacing=0.025),
     "wall_volume": dict(spacing=0.025),
     "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
@@ -107,6 +110,7 @@ FULL = {
     "standing_wave": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "cell_vortex": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "free_slip": dict(spacing=0.01),
+    "no_slip": dict(spacing=0.01),
     "wall_volume": dict(spacing=0.0125),
     "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
@@ -792,6 +796,7 @@ class FreeSlipResult:
     boundary_pressure: str
     method: str = "dfsph"
     friction: float = 0.0  # the fluid's Akinci wall friction
+    wall_viscosity: float = 0.0  # m^2/s, Fluid.boundary_viscosity
     n_fluid: int = 0
     error: str | None = None
     steps: int = 0
@@ -819,6 +824,27 @@ class FreeSlipResult:
         ]
 
 
+@dataclass
+class NoSlipResult(FreeSlipResult):
+    """Figures of :func:`no_slip`."""
+
+    name = "no_slip"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.time) >= 4
+        return [
+            Measure("speed lost to the floor / Stokes' first problem", self.drag_ratio,
+                    "1 (no slip)", f"within {NO_SLIP_TOL:g}",
+                    ok and abs(self.drag_ratio - 1.0) <= NO_SLIP_TOL),
+            Measure("speed lost by the slab's middle, mean over the samples",
+                    100.0 * self.speed_lost, f"{100.0 * self.no_slip_lost:.4g} (Stokes)",
+                    "reported", None, "% of U"),
+            Measure("floor rows' mean speed / U at the end",
+                    float(self.floor[-1]) if len(self.floor) else math.nan, "", "reported",
+                    None),
+        ]
+
+
 def _stokes_loss(t, nu: float, depth: float):
     """The share of its speed a layer ``depth`` deep has lost by ``t`` to a no-slip floor
     (Stokes' first problem: wall stress ``rho U sqrt(nu / (pi t))``)."""
@@ -828,31 +854,51 @@ def _stokes_loss(t, nu: float, depth: float):
 def free_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
               t_end: float = 0.4, friction: float = 0.0,
               solver: dict | None = None) -> FreeSlipResult:
-    """Does a wall without friction let fluid glide along it? A slab of fluid ``depth``
-    deep and 50 depths long, in a tank 60 depths long, starts moving along the floor at
-    ``speed`` (gravity on from the start). Nothing but the floor can change the mean
-    speed of its middle (the 30 depths around its centre, which moves with it, out of
-    reach of the collapse of its ends over the run): a free-slip floor takes nothing, a
-    no-slip one what Stokes' first problem gives at the fluid's viscosity, ``2 sqrt(nu t /
-    pi) / H`` of ``U`` by ``t``. The middle's mean speed is sampled every ``SLIP_SAMPLE``
-    s; the speed it lost (``1 - vx / U``, averaged over the samples, which smooths the
-    slab's bouncing) is judged against what a no-slip floor takes at the same samples.
-    ``friction`` is the fluid's Akinci wall friction (``Fluid.boundary_friction``, none by
-    default); ``solver`` sets :class:`sph_gym.scene.Solver` fields (e.g. the boundary
-    model)."""
+    """Does a wall without friction let fluid glide along it? See :func:`_gliding_slab`,
+    run with no wall viscosity; ``friction`` is the fluid's Akinci wall friction
+    (``Fluid.boundary_friction``, none by default)."""
+    return _gliding_slab(FreeSlipResult, spacing, speed, depth, t_end, friction, 0.0, solver)
+
+
+def no_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
+            t_end: float = 0.4, solver: dict | None = None) -> NoSlipResult:
+    """Does a wall with the fluid's viscosity (``Fluid.boundary_viscosity`` = the fluid's
+    ``viscosity``) hold the fluid as a no-slip wall does? :func:`_gliding_slab`, judged
+    against Stokes' first problem itself (the speed lost over Stokes' within
+    ``NO_SLIP_TOL``)."""
+    nu = Fluid().viscosity
+    return _gliding_slab(NoSlipResult, spacing, speed, depth, t_end, 0.0, nu, solver)
+
+
+def _gliding_slab(cls, spacing: float, speed: float, depth: float, t_end: float,
+                  friction: float, wall_viscosity: float, solver: dict | None):
+    """A slab of fluid ``depth`` deep and 50 depths long, in a tank 60 depths long,
+    starts moving along the floor at ``speed`` (gravity on from the start). Nothing but
+    the floor can change the mean speed of its middle (the 30 depths around its centre,
+    which moves with it, out of reach of the collapse of its ends over the run): a
+    free-slip floor takes nothing, a no-slip one what Stokes' first problem gives at the
+    fluid's viscosity, ``2 sqrt(nu t / pi) / H`` of ``U`` by ``t``. The middle's mean
+    speed is sampled every ``SLIP_SAMPLE`` s; the speed it lost (``1 - vx / U``, averaged
+    over the samples, which smooths the slab's bouncing) is compared with what a no-slip
+    floor takes at the same samples (``drag_ratio``). ``friction`` and
+    ``wall_viscosity`` are the fluid's ``boundary_friction`` and ``boundary_viscosity``;
+    ``solver`` sets :class:`sph_gym.scene.Solver` fields (e.g. the boundary model).
+    ``cls`` is the result's class."""
     H, U = float(depth), float(speed)
     if not (U > 0.0 and H > 0.0 and t_end >= 4 * SLIP_SAMPLE):
-        raise ValueError(f"free_slip needs speed > 0, depth > 0 and t_end >= "
+        raise ValueError(f"the gliding slab needs speed > 0, depth > 0 and t_end >= "
                          f"{4 * SLIP_SAMPLE:g} s, got {speed}, {depth} and {t_end}")
     scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(60.0 * H, 3.0 * H)),
                   solver=Solver(**(solver or {})),
                   blocks=[FluidBlock(lo=(5.0 * H, 0.0), hi=(55.0 * H, H), velocity=(U, 0.0))])
     scene.fluid.boundary_friction = float(friction)
+    scene.fluid.boundary_viscosity = float(wall_viscosity)
     sim = Simulation(scene)
     nu = float(scene.fluid.viscosity)
-    res = FreeSlipResult(spacing=spacing, speed=U, depth=H, t_end=t_end, viscosity=nu,
-                         method=scene.solver.method, friction=float(friction),
-                         boundary_pressure=scene.solver.boundary_pressure, n_fluid=sim.n_fluid)
+    res = cls(spacing=spacing, speed=U, depth=H, t_end=t_end, viscosity=nu,
+              method=scene.solver.method, friction=float(friction),
+              wall_viscosity=float(wall_viscosity),
+              boundary_pressure=scene.solver.boundary_pressure, n_fluid=sim.n_fluid)
     times, mean, floor = [], [], []
     t_start = time.perf_counter()
     try:
@@ -895,7 +941,8 @@ def plot_free_slip(res: FreeSlipResult, path: Path) -> None:
                 label=f"no-slip floor (Stokes), nu = {res.viscosity:g} m^2/s")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("vx / U")
-    ax.set_title(f"Free slip, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m: drag "
+    kind = "No slip" if res.wall_viscosity else "Free slip"
+    ax.set_title(f"{kind}, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m: drag "
                  f"{res.drag_ratio:.3g} of a no-slip floor's")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -1247,6 +1294,8 @@ CHECKS = {
                     "Cell vortex, a steady flow that only viscosity may decay"),
     "free_slip": (free_slip, plot_free_slip,
                   "Free slip, fluid gliding along a wall without friction"),
+    "no_slip": (no_slip, plot_free_slip,
+                "No slip, the fluid's viscosity at the wall (Stokes' first problem)"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     "torricelli": (torricelli, plot_torricelli,
@@ -1300,10 +1349,12 @@ def _describe(name: str, res) -> str:
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Amplitude: the "
                 f"velocity field projected on the cell, every {VORTEX_SAMPLE:g} s for "
                 f"{res.duration:g} s.")
-    if name == "free_slip":
+    if name in ("free_slip", "no_slip"):
         return (f"{res.method.upper()}, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m "
                 f"({res.n_fluid} fluid particles), viscosity {res.viscosity:g} m^2/s, "
                 + (f"wall friction {res.friction:g}" if res.friction else "no wall friction")
+                + (f", wall viscosity {res.wall_viscosity:g} m^2/s" if res.wall_viscosity
+                   else "")
                 + f": a slab {res.depth:g} m deep and {50 * res.depth:g} m long "
                 f"starts gliding at {res.speed:g} m/s along the floor of a tank "
                 f"{60 * res.depth:g} m long, {res.t_end:g} s in {res.steps} steps "

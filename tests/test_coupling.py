@@ -41,6 +41,20 @@ def test_newtons_third_law_per_step(thrown):
     assert thrown.third_law < 1e-12, thrown.third_law
 
 
+def test_wall_viscosity_acts_on_bodies_both_ways():
+    """With the wall viscosity (Fluid.boundary_viscosity) instead of Akinci's friction,
+    the body's impulse is still the opposite of the fluid's, and the viscous wall slows
+    the body more than the frictionless one."""
+    viscous = momentum(spacing=0.025, t_end=0.3, friction=0.0, wall_viscosity=0.01)
+    plain = momentum(spacing=0.025, t_end=0.3, friction=0.0)
+    for res in (viscous, plain):
+        assert res.error is None, res.error
+    assert viscous.third_law < 1e-12, viscous.third_law
+    assert np.max(viscous.rel_error) < MOMENTUM_TOL, np.max(viscous.rel_error)
+    assert viscous.body_speed[-1] < plain.body_speed[-1], (viscous.body_speed[-1],
+                                                           plain.body_speed[-1])
+
+
 @pytest.fixture(scope="module")
 def heavy():
     return resting(ratio=3.0, spacing=0.025, t_end=2.0)

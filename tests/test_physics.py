@@ -34,6 +34,7 @@ from sph_gym.validation import (
     dam_break,
     free_slip,
     hydrostatic,
+    no_slip,
     standing_wave,
     torricelli,
     wall_volume,
@@ -574,6 +575,24 @@ def test_wall_without_friction_lets_fluid_glide(boundary):
     assert len(res.time) >= 8
     assert res.no_slip_lost > 0.1  # the no-slip reference is a real drag at this viscosity
     assert abs(res.drag_ratio) < 0.01, (res.drag_ratio, res.mean.round(4).tolist())
+
+
+@pytest.mark.parametrize("boundary", [
+    "akinci",
+    pytest.param("mirrored", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): the wall viscosity at the fluid's viscosity holds the slab with "
+        "0.57 of a no-slip floor's drag next to the mirrored wall (0.73 at dx 0.0125): its "
+        "no-slip plane lies a fraction of a spacing inside the wall; see "
+        "docs/validation.md, \"No slip\""))),
+])
+def test_wall_viscosity_holds_fluid_as_a_no_slip_wall(boundary):
+    """The gliding slab over a floor with the fluid's viscosity (Fluid.boundary_viscosity)
+    loses the speed Stokes' first problem gives, within 10 % (measured with the
+    "akinci" wall: 0.95 of it)."""
+    res = no_slip(**QUICK["no_slip"], solver={"boundary_pressure": boundary})
+    _no_error(res)
+    assert len(res.time) >= 8
+    assert abs(res.drag_ratio - 1.0) <= 0.1, (res.drag_ratio, res.mean.round(4).tolist())
 
 
 def test_free_slip_check_sees_wall_friction():

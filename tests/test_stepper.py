@@ -89,6 +89,18 @@ def test_compiled_step_is_bit_identical_to_reference(method, solids, gradient, b
     assert a.last_info.max_speed > 0.5
 
 
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_compiled_step_is_bit_identical_to_reference_with_wall_viscosity(method, build):
+    """The wall viscosity (Fluid.boundary_viscosity) on walls, solids and bodies."""
+    scene = crowded(method, True, "symmetric")
+    scene.fluid.boundary_viscosity = 0.01
+    a, b = Simulation(scene), Simulation(scene)
+    for k in range(150):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+
+
 def test_compiled_step_is_bit_identical_to_reference_with_light_bodies():
     """Bodies light enough for the DFSPH factor next to them to be scaled
     (sph_gym.coupling.body_factor): a submerged box of density ratio 0.05 rising against
