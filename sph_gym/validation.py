@@ -811,16 +811,21 @@ class FreeSlipResult:
     name = "free_slip"
 
     def measures(self) -> list[Measure]:
-        ok = self.error is None and len(self.time) >= 4
+        return [Measure("speed lost to the floor / a no-slip floor's (Stokes)",
+                        self.drag_ratio, "0 (free slip)", f"< {SLIP_DRAG_TOL:g}",
+                        self._sampled() and abs(self.drag_ratio) < SLIP_DRAG_TOL),
+                *self._reported("0", "1")]
+
+    def _sampled(self) -> bool:
+        return self.error is None and len(self.time) >= 4
+
+    def _reported(self, lost_reference: str, floor_reference: str) -> list[Measure]:
         return [
-            Measure("speed lost to the floor / a no-slip floor's (Stokes)", self.drag_ratio,
-                    "0 (free slip)", f"< {SLIP_DRAG_TOL:g}",
-                    ok and abs(self.drag_ratio) < SLIP_DRAG_TOL),
             Measure("speed lost by the slab's middle, mean over the samples",
-                    100.0 * self.speed_lost, "0", "reported", None, "% of U"),
+                    100.0 * self.speed_lost, lost_reference, "reported", None, "% of U"),
             Measure("floor rows' mean speed / U at the end",
-                    float(self.floor[-1]) if len(self.floor) else math.nan, "1", "reported",
-                    None),
+                    float(self.floor[-1]) if len(self.floor) else math.nan, floor_reference,
+                    "reported", None),
         ]
 
 
@@ -831,18 +836,10 @@ class NoSlipResult(FreeSlipResult):
     name = "no_slip"
 
     def measures(self) -> list[Measure]:
-        ok = self.error is None and len(self.time) >= 4
-        return [
-            Measure("speed lost to the floor / Stokes' first problem", self.drag_ratio,
-                    "1 (no slip)", f"within {NO_SLIP_TOL:g}",
-                    ok and abs(self.drag_ratio - 1.0) <= NO_SLIP_TOL),
-            Measure("speed lost by the slab's middle, mean over the samples",
-                    100.0 * self.speed_lost, f"{100.0 * self.no_slip_lost:.4g} (Stokes)",
-                    "reported", None, "% of U"),
-            Measure("floor rows' mean speed / U at the end",
-                    float(self.floor[-1]) if len(self.floor) else math.nan, "", "reported",
-                    None),
-        ]
+        return [Measure("speed lost to the floor / Stokes' first problem", self.drag_ratio,
+                        "1 (no slip)", f"within {NO_SLIP_TOL:g}",
+                        self._sampled() and abs(self.drag_ratio - 1.0) <= NO_SLIP_TOL),
+                *self._reported(f"{100.0 * self.no_slip_lost:.4g} (Stokes)", "")]
 
 
 def _stokes_loss(t, nu: float, depth: float):
