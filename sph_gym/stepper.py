@@ -60,7 +60,8 @@ METHOD_WCSPH = 1
 @njit(cache=True)
 def time_step(v, acc, vb, dt_prev, pressure, pressure_peak, p):
     """CFL time step (see Simulation._time_step) and the new pressure peak."""
-    (method, c_s, pressure_cfl, cfl, spacing, nu, visc_dt, dt_min, dt_max, decay,
+    # diffusion_nu: the larger of the fluid's and the wall's viscosity, visc_dt its limit
+    (method, c_s, pressure_cfl, cfl, spacing, diffusion_nu, visc_dt, dt_min, dt_max, decay,
      rho0) = (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10])
     vmax2 = 0.0
     for i in range(v.shape[0]):
@@ -79,7 +80,7 @@ def time_step(v, acc, vb, dt_prev, pressure, pressure_peak, p):
         pressure_peak = max(pmax, decay * pressure_peak)
         vmax = max(vmax, pressure_cfl * math.sqrt(pressure_peak / rho0))
     dt = cfl * spacing / vmax if vmax > 0 else dt_max
-    if nu > 0.0:
+    if diffusion_nu > 0.0:
         dt = min(dt, visc_dt)
     return min(max(dt, dt_min), dt_max), pressure_peak
 
