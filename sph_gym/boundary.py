@@ -255,3 +255,69 @@ def balanced_wall_support(spacing: float, h: float, sampling: float) -> float:
         else:
             b = m
     return 0.5 * (a + b)
+
+
+PHASES = 64  # wall_viscosity_ratio: positions of the fluid particle along the wall
+
+
+@functools.lru_cache(maxsize=64)
+def wall_viscosity_ratio(spacing: float, h: float, hb: float, sampling: float, depth: float,
+                         model: str = "monaghan") -> float:
+    """The factor on a straight wall's viscous term (``Fluid.boundary_viscosity``) that
+    makes it hold a linear shear flow through zero at the wall's true surface, as the fluid
+    continued through the wall would.
+
+    The flow is ``u = gamma y``, ``y`` the height above the true surface, which lies
+    ``depth`` in front of the wall's particles (sampled every ``sampling``, support ``hb``).
+    The first fluid row rests at :func:`wall_rest_distance` ``D`` from them, ``d1 = D -
+    depth`` above the surface, in a half-lattice of fluid (spacing ``spacing``, support
+    ``h``). In the fluid continued through the wall that flow is steady: the rows above
+    row 0 pull it forward exactly as the rows below would hold it back. A single layer at
+    rest must hold it back as hard, and the factor is the rows above's pull over the
+    layer's hold, for the SPH Laplacian ``model`` (``Fluid.viscosity_model``):
+
+    * ``"monaghan"``: ``8 nu sum_j V (v_ij . x_ij) / (r^2 + eps) gradW_ij``;
+    * ``"morris"``: ``2 nu sum_j V (x_ij . gradW_ij) / (r^2 + eps) v_ij``;
+
+    ``eps = 0.01 h^2``, as in :func:`sph_gym.fluid.non_pressure_acceleration`. With the
+    mirrored wall (1.11 dx from its layer to the first row, near the edge of its particles'
+    kernel) the factor is 2.00 (Monaghan's) and 1.96 (Morris'); with the ``"akinci"``
+    wall's short kernel 0.68 and 0.67."""
+    d = wall_rest_distance(spacing, h, hb, sampling)
+    d1 = d - depth
+    if d1 <= 0.0:
+        raise ValueError(f"the wall's true surface ({depth:g} m in front of its particles) "
+                         f"lies at or above the fluid's first row ({d:g} m from them)")
+    sigma, sigma_b = cubic_sigma(h, 2), cubic_sigma(hb, 2)
+    eps = 0.01 * h * h
+    morris = model == "morris"
+    pull = 0.0  # the rows above row 0 (k >= 1) on a row-0 particle, per unit gamma
+    reach = int(math.ceil(h / spacing)) + 1
+    for m in range(-reach, reach + 1):
+        for k in range(1, reach + 1):
+            x, y = m * spacing, k * spacing
+            r2 = x * x + y * y
+            dw = cubic_dw(math.sqrt(r2), h, sigma)  # W'(r) / r
+            # v_ij = (-gamma y, 0), x_ij = (-x, -y)
+            if morris:
+                pull -= 2.0 * spacing * spacing * r2 * dw / (r2 + eps) * y
+            else:
+                pull -= 8.0 * spacing * spacing * y * x * x * dw / (r2 + eps)
+    vb = straight_wall_volume(sampling, hb)
+    # the layer at rest on a row-0 particle moving at gamma d1, per unit gamma, averaged
+    # over where the particle lies between two of the layer's particles (a wall's sampling
+    # is not the fluid's lattice: a tank's walls are sampled at most, not exactly, every
+    # spacing): the mirrored wall's hold varies by +-8 % with it (Monaghan's)
+    hold = 0.0
+    reach = int(math.ceil(hb / sampling)) + 1
+    for phase in range(PHASES):
+        for m in range(-reach, reach + 1):
+            x = (m + phase / PHASES) * sampling
+            r2 = x * x + d * d
+            dw = cubic_dw(math.sqrt(r2), hb, sigma_b)
+            # v_ik = (gamma d1, 0), x_ik = (-x, d)
+            if morris:
+                hold += 2.0 * vb * r2 * dw / (r2 + eps) * d1
+            else:
+                hold += 8.0 * vb * d1 * x * x * dw / (r2 + eps)
+    return -pull * PHASES / hold

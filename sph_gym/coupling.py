@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .fluid import wall_viscous_factor
+from .fluid import wall_viscous_force
 from .jit import kernel
 from .neighbors import block_of, counting_sort, sorted_points
 from .rigid import CORNER_SIN, DYNAMIC, _direction
@@ -40,16 +40,16 @@ def pressure_reaction(fb_start, fb_idx, fb_gw, Vb, mass, mirror, kappa_impulse, 
 
 @njit(cache=True)
 def friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass, friction_nu,
-                      h, first, out, wall_nu):
+                      h, first, out, wall_nu, morris):
     """Force of Akinci boundary friction (eqs. 11-12) on boundary particles ``k >= first``:
     F_k += m_i Vb_k Pi_ik gradW_ik, the reaction of the fluid's
     a_i -= Vb_k Pi_ik gradW_ik in sph_gym.fluid.non_pressure_acceleration; then the
-    reaction of its wall viscosity (``wall_nu``), F_k -= m_i c_ik gradW_ik with c_ik of
-    sph_gym.fluid.wall_viscous_factor."""
+    reaction of its wall viscosity (``wall_nu``, Morris' form with ``morris``), F_k -= m_i
+    a_ik with a_ik of sph_gym.fluid.wall_viscous_force."""
     eps = 0.01 * h * h
     if wall_nu > 0.0:
         _wall_viscosity_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, Vb, mass, wall_nu, eps,
-                                 first, out)
+                                 first, out, morris)
     if friction_nu <= 0.0:
         return
     for i in range(fb_start.shape[0] - 1):
@@ -70,15 +70,15 @@ def friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass, 
 
 @njit(cache=True)
 def _wall_viscosity_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, Vb, mass, wall_nu, eps,
-                             first, out):
+                             first, out, morris):
     for i in range(fb_start.shape[0] - 1):
         for s in range(fb_start[i], fb_start[i + 1]):
             k = fb_idx[s]
             if k < first:
                 continue
-            c = mass * wall_viscous_factor(x, v, xb, vb, Vb, wall_nu, eps, i, k)
-            out[k, 0] -= c * fb_gw[s, 0]
-            out[k, 1] -= c * fb_gw[s, 1]
+            fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris)
+            out[k, 0] -= mass * fx
+            out[k, 1] -= mass * fy
 
 
 @njit(cache=True)

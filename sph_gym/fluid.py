@@ -203,7 +203,7 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
 
 @kernel()
 def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
-                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu):
+                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris):
     """Gravity, fluid viscosity, Akinci boundary friction and the wall viscosity.
 
     Viscosity: the SPH Laplacian of Monaghan (2005, eq. 6.11; Koschier et al. 2019,
@@ -213,9 +213,17 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     volumes, a_i -= sum_k Vb_k Pi_ik gradW_ik, Pi_ik = -nu_i min(v_ik . x_ik, 0) /
     (|x_ik|^2 + 0.01 h^2), nu_i = sigma h c_s / (2 rho_hat_i) with ``friction_nu = sigma h c_s / 2``
     (the rho0 of Psi_k = rho0 Vb_k cancels the rho0 of rho_i = rho0 rho_hat_i).
-    Wall viscosity (``wall_nu``, ``Fluid.boundary_viscosity``): the viscous term extended
-    to the solids' particles, with their velocities and volumes,
-        a_i += 8 wall_nu sum_k Vb_k (v_ik . x_ik) / (|x_ik|^2 + 0.01 h^2) gradW_ik .
+    With ``morris`` (``Fluid.viscosity_model = "morris"``) the viscosity is instead Morris,
+    Fox & Zhu's (1997, eq. 8) Laplacian of each velocity component,
+        a_i += 2 nu sum_j V (x_ij . gradW_ij) / (|x_ij|^2 + 0.01 h^2) v_ij ,
+    whose shear viscosity on a particle lattice is the same in every direction, where
+    Monaghan's, along the line of centres, depends on the shear's direction
+    (docs/validation.md, "The viscosity on a particle lattice").
+    Wall viscosity (``wall_nu``, ``Fluid.boundary_viscosity`` times
+    :func:`sph_gym.boundary.wall_viscosity_ratio`): the viscous term extended to the
+    solids' particles, with their velocities and volumes (:func:`wall_viscous_force`),
+        a_i += 8 wall_nu sum_k Vb_k (v_ik . x_ik) / (|x_ik|^2 + 0.01 h^2) gradW_ik
+    or Morris' form of it.
     """
     n = x.shape[0]
     eps = 0.01 * h * h
@@ -223,7 +231,16 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     for i in prange(n):
         ax = gx
         ay = gy
-        if nu > 0.0:
+        if nu > 0.0 and morris:
+            c_morris = 2.0 * nu * V
+            for s in range(ff_start[i], ff_start[i + 1]):
+                j = ff_idx[s]
+                dx = x[i, 0] - x[j, 0]
+                dy = x[i, 1] - x[j, 1]
+                c = c_morris * (dx * ff_gw[s, 0] + dy * ff_gw[s, 1]) / (dx * dx + dy * dy + eps)
+                ax += c * (v[i, 0] - v[j, 0])
+                ay += c * (v[i, 1] - v[j, 1])
+        elif nu > 0.0:
             for s in range(ff_start[i], ff_start[i + 1]):
                 j = ff_idx[s]
                 dx = x[i, 0] - x[j, 0]
@@ -245,23 +262,30 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
                     ay -= Vb[k] * pi * fb_gw[s, 1]
         if wall_nu > 0.0:
             for s in range(fb_start[i], fb_start[i + 1]):
-                k = fb_idx[s]
-                c = wall_viscous_factor(x, v, xb, vb, Vb, wall_nu, eps, i, k)
-                ax += c * fb_gw[s, 0]
-                ay += c * fb_gw[s, 1]
+                fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s,
+                                            fb_idx[s], morris)
+                ax += fx
+                ay += fy
         acc[i, 0] = ax
         acc[i, 1] = ay
 
 
 @njit(cache=True, inline="always")
-def wall_viscous_factor(x, v, xb, vb, Vb, wall_nu, eps, i, k):
-    """``8 wall_nu Vb_k (v_ik . x_ik) / (|x_ik|^2 + eps)``: fluid particle i's wall
-    viscosity from solid particle k is this times gradW_ik (its reaction on k, the
-    negative of it times the fluid particle's mass)."""
+def wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris):
+    """Fluid particle i's wall viscosity from solid particle k (slot s of the fb lists),
+    per unit mass: ``8 wall_nu Vb_k (v_ik . x_ik) / (|x_ik|^2 + eps) gradW_ik``, or with
+    ``morris`` ``2 wall_nu Vb_k (x_ik . gradW_ik) / (|x_ik|^2 + eps) v_ik``. Its reaction
+    on k is the negative of it times the fluid particle's mass."""
     dx = x[i, 0] - xb[k, 0]
     dy = x[i, 1] - xb[k, 1]
-    vr = (v[i, 0] - vb[k, 0]) * dx + (v[i, 1] - vb[k, 1]) * dy
-    return 8.0 * wall_nu * Vb[k] * vr / (dx * dx + dy * dy + eps)
+    vx = v[i, 0] - vb[k, 0]
+    vy = v[i, 1] - vb[k, 1]
+    if morris:
+        c = (2.0 * wall_nu * Vb[k] * (dx * fb_gw[s, 0] + dy * fb_gw[s, 1])
+             / (dx * dx + dy * dy + eps))
+        return c * vx, c * vy
+    c = 8.0 * wall_nu * Vb[k] * (vx * dx + vy * dy) / (dx * dx + dy * dy + eps)
+    return c * fb_gw[s, 0], c * fb_gw[s, 1]
 
 
 @kernel()

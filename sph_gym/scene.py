@@ -42,6 +42,9 @@ BOUNDARY_MODELS = {
     "akinci": {"mirror": 1.0, "sampling": 0.5, "support": None},
     "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0},
 }
+# The SPH Laplacians of the viscous terms (Fluid.viscosity_model), by their index in the
+# compiled step
+VISCOSITY_MODELS = ("monaghan", "morris")
 COLOR_BY = ("speed", "pressure", "density")
 # how deep (in spacings) a dynamic body may start inside a wall or another solid: sampled
 # outlines that only touch read a little inside each other
@@ -98,12 +101,21 @@ class Fluid:
     # kinematic viscosity of the fluid's viscous term extended to the solids' particles,
     # with their velocities, m^2/s (0: none; the fluid's viscosity: a no-slip wall)
     boundary_viscosity: float = 0.0
+    # the SPH Laplacian of the viscous terms (VISCOSITY_MODELS): "monaghan" (Monaghan 2005:
+    # pairwise along the line of centres, conserves angular momentum, but on a particle
+    # lattice its shear viscosity is 0.65 to 1.31 of ``viscosity`` by the shear's direction)
+    # or "morris" (Morris, Fox & Zhu 1997: each velocity component's Laplacian, 0.95 to 0.98
+    # of ``viscosity`` in every direction, as the channel flows of its paper need)
+    viscosity_model: str = "monaghan"
 
     def validate(self, key: str = "fluid") -> None:
         _number(self.density, f"{key}.density", lo=0.0, lo_open=True)
         _number(self.viscosity, f"{key}.viscosity", lo=0.0)
         _number(self.boundary_friction, f"{key}.boundary_friction", lo=0.0)
         _number(self.boundary_viscosity, f"{key}.boundary_viscosity", lo=0.0)
+        if self.viscosity_model not in VISCOSITY_MODELS:
+            raise SceneError(f"{key}.viscosity_model must be one of {list(VISCOSITY_MODELS)}, "
+                             f"got {self.viscosity_model!r}")
 
 
 @dataclass

@@ -21,7 +21,13 @@ from dataclasses import asdict, dataclass
 import numba
 import numpy as np
 
-from .boundary import boundary_volumes, contour_links, tank_links, tank_particles
+from .boundary import (
+    boundary_volumes,
+    contour_links,
+    tank_links,
+    tank_particles,
+    wall_viscosity_ratio,
+)
 from .coupling import (
     KEEP_OUT_MARGIN,
     body_factor,
@@ -707,9 +713,24 @@ class Simulation:
 
     def _diffusion_nu(self) -> float:
         """The viscosity that limits the explicit step: the fluid's, or the wall's if
-        larger (Fluid.boundary_viscosity)."""
-        f = self.scene.fluid
-        return max(float(f.viscosity), float(f.boundary_viscosity))
+        larger (:meth:`_wall_nu`)."""
+        return max(float(self.scene.fluid.viscosity), self._wall_nu())
+
+    def _wall_nu(self) -> float:
+        """The wall's viscosity in the viscous terms: ``Fluid.boundary_viscosity`` times the
+        factor that makes a straight wall hold a linear shear flow through zero at its true
+        surface (:func:`sph_gym.boundary.wall_viscosity_ratio`)."""
+        s = self.scene
+        nu = float(s.fluid.boundary_viscosity)
+        if nu == 0.0:
+            return 0.0
+        return nu * wall_viscosity_ratio(float(s.spacing), float(self.h), float(self.hb),
+                                         float(s.boundary_sampling), float(s.boundary_depth),
+                                         s.fluid.viscosity_model)
+
+    def _morris(self) -> bool:
+        """Whether the viscous terms take Morris' Laplacian (Fluid.viscosity_model)."""
+        return self.scene.fluid.viscosity_model == "morris"
 
     def _friction_nu(self) -> float:
         """Akinci's nu_i rho_i: sigma h c_s / 2 (eq. 12)."""
@@ -724,7 +745,7 @@ class Simulation:
         non_pressure_acceleration(ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, self.x,
                                   self.v, self.xb, self.vb, self.V, self.Vb, self.rho_hat,
                                   gx, gy, s.fluid.viscosity, friction_nu,
-                                  self.h, self.acc, float(s.fluid.boundary_viscosity))
+                                  self.h, self.acc, self._wall_nu(), self._morris())
 
     def _time_step(self) -> float:
         """CFL: dt = cfl dx / v_max over fluid (after this step's forces) and boundary."""
@@ -842,8 +863,8 @@ class Simulation:
                   np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64),
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
-                  bool(sv.warm_start_steps == 2), self.corrected,
-                  float(s.fluid.boundary_viscosity))
+                  bool(sv.warm_start_steps == 2), self.corrected, self._wall_nu(),
+                  self._morris())
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work
 
     def _grow_work(self) -> None:
@@ -944,8 +965,8 @@ class Simulation:
             friction = np.zeros_like(self.xb)
             friction_reaction(self.fb.start, self.fb.idx, self.fb.gw, self.x, self.v, self.xb,
                               self.vb, self.rho_hat, self.Vb, self.mass, self._friction_nu(),
-                              self.h, self.first_body_particle, friction,
-                              float(self.scene.fluid.boundary_viscosity))
+                              self.h, self.first_body_particle, friction, self._wall_nu(),
+                              self._morris())
         dt = self._time_step()
         kick(self.v, self.acc, dt)
         strong = self.solver.couples_bodies

@@ -214,7 +214,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     (ts_params, V, mass, mirror, rho0, h, nu, friction_nu, divergence_solver, warm,
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
      contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step, corrected,
-     wall_nu) = params
+     wall_nu, morris) = params
     method = int(ts_params[0])
     n_bodies = pos.shape[0]
 
@@ -246,11 +246,11 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
             inv_inertia, J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step,
             Lc, corrected)
     non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
-                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu)
+                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris)
     friction_impulse = np.zeros((xb.shape[0] if n_bodies > 0 else 0, 2))
     if n_bodies > 0:
         friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass,
-                          friction_nu, h, first, friction_impulse, wall_nu)
+                          friction_nu, h, first, friction_impulse, wall_nu, morris)
     dt, pressure_peak = time_step(v, acc, vb, dt_prev, pressure, pressure_peak, ts_params)
     kick(v, acc, dt)
     friction_impulse *= dt

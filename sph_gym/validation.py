@@ -797,6 +797,7 @@ class FreeSlipResult:
     method: str = "dfsph"
     friction: float = 0.0  # the fluid's Akinci wall friction
     wall_viscosity: float = 0.0  # m^2/s, Fluid.boundary_viscosity
+    viscosity_model: str = "monaghan"  # Fluid.viscosity_model
     n_fluid: int = 0
     error: str | None = None
     steps: int = 0
@@ -849,26 +850,35 @@ def _stokes_loss(t, nu: float, depth: float):
 
 
 def free_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
-              t_end: float = 0.4, friction: float = 0.0,
-              solver: dict | None = None) -> FreeSlipResult:
+              t_end: float = 0.4, friction: float = 0.0, solver: dict | None = None,
+              viscosity_model: str | None = None) -> FreeSlipResult:
     """Does a wall without friction let fluid glide along it? See :func:`_gliding_slab`,
     run with no wall viscosity; ``friction`` is the fluid's Akinci wall friction
     (``Fluid.boundary_friction``, none by default)."""
-    return _gliding_slab(FreeSlipResult, spacing, speed, depth, t_end, friction, 0.0, solver)
+    return _gliding_slab(FreeSlipResult, spacing, speed, depth, t_end, friction, 0.0, solver,
+                         viscosity_model)
 
 
 def no_slip(spacing: float = 0.025, speed: float = 0.2, depth: float = 0.2,
-            t_end: float = 0.4, solver: dict | None = None) -> NoSlipResult:
+            t_end: float = 0.4, solver: dict | None = None,
+            viscosity_model: str | None = "morris") -> NoSlipResult:
     """Does a wall with the fluid's viscosity (``Fluid.boundary_viscosity`` = the fluid's
     ``viscosity``) hold the fluid as a no-slip wall does? :func:`_gliding_slab`, judged
     against Stokes' first problem itself (the speed lost over Stokes' within
-    ``NO_SLIP_TOL``)."""
+    ``NO_SLIP_TOL``).
+
+    It runs Morris' Laplacian (``viscosity_model``; None: the scene's default), whose
+    shear viscosity on the slab's lattice is the fluid's. Monaghan's is 0.65 to 0.82 of it
+    for a shear along the rows, and the check would measure that instead of the wall
+    (docs/validation.md, "The viscosity on a particle lattice")."""
     nu = Fluid().viscosity
-    return _gliding_slab(NoSlipResult, spacing, speed, depth, t_end, 0.0, nu, solver)
+    return _gliding_slab(NoSlipResult, spacing, speed, depth, t_end, 0.0, nu, solver,
+                         viscosity_model)
 
 
 def _gliding_slab(cls, spacing: float, speed: float, depth: float, t_end: float,
-                  friction: float, wall_viscosity: float, solver: dict | None):
+                  friction: float, wall_viscosity: float, solver: dict | None,
+                  viscosity_model: str | None = None):
     """A slab of fluid ``depth`` deep and 50 depths long, in a tank 60 depths long,
     starts moving along the floor at ``speed`` (gravity on from the start). Nothing but
     the floor can change the mean speed of its middle (the 30 depths around its centre,
@@ -878,9 +888,10 @@ def _gliding_slab(cls, spacing: float, speed: float, depth: float, t_end: float,
     speed is sampled every ``SLIP_SAMPLE`` s; the speed it lost (``1 - vx / U``, averaged
     over the samples, which smooths the slab's bouncing) is compared with what a no-slip
     floor takes at the same samples (``drag_ratio``). ``friction`` and
-    ``wall_viscosity`` are the fluid's ``boundary_friction`` and ``boundary_viscosity``;
-    ``solver`` sets :class:`sph_gym.scene.Solver` fields (e.g. the boundary model).
-    ``cls`` is the result's class."""
+    ``wall_viscosity`` are the fluid's ``boundary_friction`` and ``boundary_viscosity``,
+    ``viscosity_model`` its ``viscosity_model`` (None: the default); ``solver`` sets
+    :class:`sph_gym.scene.Solver` fields (e.g. the boundary model). ``cls`` is the
+    result's class."""
     H, U = float(depth), float(speed)
     if not (U > 0.0 and H > 0.0 and t_end >= 4 * SLIP_SAMPLE):
         raise ValueError(f"the gliding slab needs speed > 0, depth > 0 and t_end >= "
@@ -890,11 +901,14 @@ def _gliding_slab(cls, spacing: float, speed: float, depth: float, t_end: float,
                   blocks=[FluidBlock(lo=(5.0 * H, 0.0), hi=(55.0 * H, H), velocity=(U, 0.0))])
     scene.fluid.boundary_friction = float(friction)
     scene.fluid.boundary_viscosity = float(wall_viscosity)
+    if viscosity_model is not None:
+        scene.fluid.viscosity_model = viscosity_model
     sim = Simulation(scene)
     nu = float(scene.fluid.viscosity)
     res = cls(spacing=spacing, speed=U, depth=H, t_end=t_end, viscosity=nu,
               method=scene.solver.method, friction=float(friction),
               wall_viscosity=float(wall_viscosity),
+              viscosity_model=scene.fluid.viscosity_model,
               boundary_pressure=scene.solver.boundary_pressure, n_fluid=sim.n_fluid)
     times, mean, floor = [], [], []
     t_start = time.perf_counter()
@@ -1348,7 +1362,8 @@ def _describe(name: str, res) -> str:
                 f"{res.duration:g} s.")
     if name in ("free_slip", "no_slip"):
         return (f"{res.method.upper()}, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m "
-                f"({res.n_fluid} fluid particles), viscosity {res.viscosity:g} m^2/s, "
+                f"({res.n_fluid} fluid particles), viscosity {res.viscosity:g} m^2/s "
+                f"({res.viscosity_model!r} Laplacian), "
                 + (f"wall friction {res.friction:g}" if res.friction else "no wall friction")
                 + (f", wall viscosity {res.wall_viscosity:g} m^2/s" if res.wall_viscosity
                    else "")

@@ -206,17 +206,20 @@ class MomentumResult:
 
 
 def momentum(spacing: float = 0.02, t_end: float = 0.5, friction: float = 0.1,
-             wall_viscosity: float = 0.0) -> MomentumResult:
+             wall_viscosity: float = 0.0,
+             viscosity_model: str | None = None) -> MomentumResult:
     """No gravity, no walls: a box thrown through a blob of fluid, spinning. Records the
     total momentum of body and fluid, and, each step, the body's impulse from the fluid
     against the fluid's momentum change (Newton's third law). ``friction`` and
-    ``wall_viscosity`` are the fluid's ``boundary_friction`` and ``boundary_viscosity``."""
+    ``wall_viscosity`` are the fluid's ``boundary_friction`` and ``boundary_viscosity``,
+    ``viscosity_model`` its ``viscosity_model`` (None: the default)."""
+    model = {} if viscosity_model is None else {"viscosity_model": viscosity_model}
     scene = Scene(spacing=spacing, gravity=(0.0, 0.0),
                   blocks=[FluidBlock(lo=(-0.3, -0.3), hi=(0.3, 0.3))],
                   bodies=[Body(parts=[Box(center=(-0.5, 0.0), size=(0.12, 0.08))],
                                density=700.0, velocity=(2.0, 0.3), angular_velocity=1.0)],
-                  fluid=Fluid(boundary_friction=friction,
-                              boundary_viscosity=wall_viscosity), domain_lo=(-1.5, -1.5),
+                  fluid=Fluid(boundary_friction=friction, boundary_viscosity=wall_viscosity,
+                              **model), domain_lo=(-1.5, -1.5),
                   domain_hi=(1.5, 1.5))
     sim = Simulation(scene)
     res = MomentumResult(spacing=spacing, t_end=t_end, friction=friction, n_fluid=sim.n_fluid)

@@ -41,12 +41,14 @@ def test_newtons_third_law_per_step(thrown):
     assert thrown.third_law < 1e-12, thrown.third_law
 
 
-def test_wall_viscosity_acts_on_bodies_both_ways():
+@pytest.mark.parametrize("model", ["monaghan", "morris"])
+def test_wall_viscosity_acts_on_bodies_both_ways(model):
     """With the wall viscosity (Fluid.boundary_viscosity) instead of Akinci's friction,
-    the body's impulse is still the opposite of the fluid's, and the viscous wall slows
-    the body more than the frictionless one."""
-    viscous = momentum(spacing=0.025, t_end=0.3, friction=0.0, wall_viscosity=0.01)
-    plain = momentum(spacing=0.025, t_end=0.3, friction=0.0)
+    in either of the fluid's viscosity models, the body's impulse is still the opposite of
+    the fluid's, and the viscous wall slows the body more than the frictionless one."""
+    viscous = momentum(spacing=0.025, t_end=0.3, friction=0.0, wall_viscosity=0.01,
+                       viscosity_model=model)
+    plain = momentum(spacing=0.025, t_end=0.3, friction=0.0, viscosity_model=model)
     for res in (viscous, plain):
         assert res.error is None, res.error
     assert viscous.third_law < 1e-12, viscous.third_law

@@ -577,22 +577,108 @@ def test_wall_without_friction_lets_fluid_glide(boundary):
     assert abs(res.drag_ratio) < 0.01, (res.drag_ratio, res.mean.round(4).tolist())
 
 
-@pytest.mark.parametrize("boundary", [
-    "akinci",
-    pytest.param("mirrored", marks=pytest.mark.xfail(strict=True, reason=(
-        "open (issue 2): the wall viscosity at the fluid's viscosity holds the slab with "
-        "0.57 of a no-slip floor's drag next to the mirrored wall (0.73 at dx 0.0125): its "
-        "no-slip plane lies a fraction of a spacing inside the wall; see "
-        "docs/validation.md, \"No slip\""))),
+_MONAGHAN_ON_THE_LATTICE = (
+    "open (issue 2): with Monaghan's Laplacian (the default viscosity model) the slab's "
+    "lattice has 0.65 to 0.82 of the fluid's shear viscosity for a shear along its rows, "
+    "and the slab loses 0.80 (mirrored) and 0.84 (\"akinci\") of Stokes' drag; see "
+    "docs/validation.md, \"The viscosity on a particle lattice\"")
+
+
+@pytest.mark.parametrize(("boundary", "model"), [
+    ("mirrored", "morris"), ("akinci", "morris"),
+    pytest.param("mirrored", "monaghan",
+                 marks=pytest.mark.xfail(strict=True, reason=_MONAGHAN_ON_THE_LATTICE)),
+    pytest.param("akinci", "monaghan",
+                 marks=pytest.mark.xfail(strict=True, reason=_MONAGHAN_ON_THE_LATTICE)),
 ])
-def test_wall_viscosity_holds_fluid_as_a_no_slip_wall(boundary):
+def test_wall_viscosity_holds_fluid_as_a_no_slip_wall(boundary, model):
     """The gliding slab over a floor with the fluid's viscosity (Fluid.boundary_viscosity)
-    loses the speed Stokes' first problem gives, within 10 % (measured with the
-    "akinci" wall: 0.95 of it)."""
-    res = no_slip(**QUICK["no_slip"], solver={"boundary_pressure": boundary})
+    loses the speed Stokes' first problem gives, within 10 % (measured with Morris'
+    Laplacian: 0.95 of it with the mirrored wall, 0.99 with "akinci")."""
+    res = no_slip(**QUICK["no_slip"], solver={"boundary_pressure": boundary},
+                  viscosity_model=model)
     _no_error(res)
+    assert res.viscosity_model == model
     assert len(res.time) >= 8
     assert abs(res.drag_ratio - 1.0) <= 0.1, (res.drag_ratio, res.mean.round(4).tolist())
+
+
+def _lattice_block(model: str) -> Simulation:
+    """A square block of fluid on its lattice in a tank, no gravity, with viscosity model
+    ``model`` (Fluid.viscosity_model)."""
+    scene = Scene(spacing=0.02, gravity=(0.0, 0.0), tank=Tank(lo=(0.0, 0.0), hi=(0.6, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.6, 0.6))])
+    scene.fluid.viscosity_model = model
+    return Simulation(scene)
+
+
+def _accelerations(sim) -> np.ndarray:
+    sim._find_neighbors()
+    sim._densities()
+    sim._non_pressure_forces()
+    return sim.acc / sim.scene.fluid.viscosity
+
+
+@pytest.mark.parametrize("model", [
+    "morris",
+    pytest.param("monaghan", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): Monaghan's Laplacian has 0.65 of the fluid's shear viscosity on a "
+        "square lattice for a shear along its rows, 1.31 along its diagonals; see "
+        "docs/validation.md, \"The viscosity on a particle lattice\""))),
+])
+def test_viscosity_on_a_lattice_is_the_same_in_every_direction(model):
+    """A shear flow with a uniform Laplacian on the fluid's square lattice, along its rows,
+    at 22.5 degrees to them and along its diagonals: the viscous acceleration of the
+    block's inner particles (two supports from its edges) is the fluid's viscosity times
+    the Laplacian, within 5 % (Morris: 0.98 of it in every direction)."""
+    sim = _lattice_block(model)
+    for angle in (0.0, math.pi / 8, math.pi / 4):
+        e1 = np.array([math.cos(angle), math.sin(angle)])
+        e2 = np.array([-e1[1], e1[0]])
+        c = np.array([0.3, 0.3])
+        s = (sim.x - c) @ e2
+        sim.v[:] = 0.5 * (s * s)[:, None] * e1[None, :]
+        acc = _accelerations(sim)
+        inner = np.all(np.abs(sim.x - c) < 0.3 - 2 * sim.h, axis=1)
+        assert inner.sum() > 50
+        along = acc[inner] @ e1
+        across = acc[inner] @ e2
+        assert np.all(np.abs(along - 1.0) < 0.05), (angle, along.min(), along.max())
+        assert np.all(np.abs(across) < 0.05), (angle, np.abs(across).max())
+
+
+@pytest.mark.parametrize("boundary", ["mirrored", "akinci"])
+@pytest.mark.parametrize("model", ["monaghan", "morris"])
+def test_wall_viscosity_holds_a_linear_shear_through_the_wall_s_surface(boundary, model):
+    """With the wall viscosity at the fluid's, a linear shear flow ``u = gamma y`` through
+    zero at the floor's true surface is steady: averaged over where the first row's
+    particles lie between the wall's (the fluid lattice shifted along the floor in tenths
+    of a spacing), their viscous acceleration is under 2 % of what the rows above alone
+    give them, and under 10 % at each place (the wall's term is scaled by
+    sph_gym.boundary.wall_viscosity_ratio, 0.67 to 2.0; without it the first row keeps
+    half of that pull next to the mirrored wall, and is held back by half as much again
+    by the "akinci" one)."""
+    dx = 0.02
+    scene = Scene(spacing=dx, gravity=(0.0, 0.0), tank=Tank(lo=(0.0, 0.0), hi=(0.8, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.8, 0.3))],
+                  solver=Solver(boundary_pressure=boundary))
+    scene.fluid.viscosity_model = model
+    pull, held = [], []
+    for shift in np.arange(10) * 0.1 * dx:
+        for wall, out in ((0.0, pull), (scene.fluid.viscosity, held)):
+            scene.fluid.boundary_viscosity = wall
+            sim = Simulation(scene)
+            sim.x[:, 0] += shift
+            sim.v[:, 0] = sim.x[:, 1]  # gamma = 1 1/s, zero at the true surface y = 0
+            acc = _accelerations(sim)
+            row0 = (np.abs(sim.x[:, 1] - 0.5 * dx) < 0.1 * dx) & (np.abs(sim.x[:, 0] - 0.4)
+                                                                    < 0.2)
+            assert row0.sum() > 10
+            out.append(acc[row0, 0])
+    pull, held = np.concatenate(pull), np.concatenate(held)
+    assert np.all(pull > 0.1), pull.min()
+    assert abs(held.mean()) < 0.02 * pull.mean(), held.mean() / pull.mean()
+    assert np.all(np.abs(held) < 0.1 * pull), ((held / pull).min(), (held / pull).max())
 
 
 def test_free_slip_check_sees_wall_friction():
@@ -747,6 +833,16 @@ def test_wall_without_friction_full_resolution():
     res = free_slip(**FULL["free_slip"])
     _no_error(res)
     assert abs(res.drag_ratio) < 0.01, res.drag_ratio
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("boundary", ["mirrored", "akinci"])
+def test_wall_viscosity_full_resolution(boundary):
+    """The no-slip check at dx = 0.01 m, Morris' Laplacian (measured: 1.006 of Stokes'
+    drag with the mirrored wall, 1.025 with "akinci")."""
+    res = no_slip(**FULL["no_slip"], solver={"boundary_pressure": boundary})
+    _no_error(res)
+    assert abs(res.drag_ratio - 1.0) <= 0.1, res.drag_ratio
 
 
 @pytest.mark.slow

@@ -89,11 +89,15 @@ def test_compiled_step_is_bit_identical_to_reference(method, solids, gradient, b
     assert a.last_info.max_speed > 0.5
 
 
-@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
-def test_compiled_step_is_bit_identical_to_reference_with_wall_viscosity(method, build):
-    """The wall viscosity (Fluid.boundary_viscosity) on walls, solids and bodies."""
+@pytest.mark.parametrize(("method", "model"), [
+    ("dfsph", "monaghan"), ("wcsph", "monaghan"), ("dfsph", "morris"), ("wcsph", "morris")])
+def test_compiled_step_is_bit_identical_to_reference_with_wall_viscosity(method, model,
+                                                                          build):
+    """The wall viscosity (Fluid.boundary_viscosity) on walls, solids and bodies, with
+    either of the fluid's viscosity models (Fluid.viscosity_model)."""
     scene = crowded(method, True, "symmetric")
     scene.fluid.boundary_viscosity = 0.01
+    scene.fluid.viscosity_model = model
     a, b = Simulation(scene), Simulation(scene)
     for k in range(150):
         ia, ib = a.step(), b.step_reference()
