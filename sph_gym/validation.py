@@ -52,6 +52,8 @@ SLIP_DRAG_TOL = 0.01
 SLIP_SAMPLE = 0.05  # s, free slip: time between samples of the slab's momentum
 # no slip (the wall viscosity at the fluid's): the speed the slab loses against Stokes'
 NO_SLIP_TOL = 0.1
+CYLINDER_TOL = 0.1  # oscillating cylinder: largest error of the first harmonic, of U0
+CYLINDER_SAMPLES = 40  # per period
 SLOT_CONTRACTION = math.pi / (math.pi + 2.0)  # a jet from a slot in a wall (Kirchhoff)
 DISCHARGE_TOL = 0.05  # torricelli: discharge coefficient against SLOT_CONTRACTION, relative
 WALL_VOLUME_TOL = 1e-12  # relative, interior particles of a straight wall
@@ -92,6 +94,7 @@ QUICK = {
     "cell_vortex": dict(spacing=0.02),
     "free_slip": dict(spacing=0.025),
     "no_slip": dict(spacing=0.025),
+    "oscillating_cylinder": dict(spacing=0.02),
     "wall_volume": dict(spacing=0.025),
     "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
@@ -111,6 +114,7 @@ FULL = {
     "cell_vortex": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "free_slip": dict(spacing=0.01),
     "no_slip": dict(spacing=0.01),
+    "oscillating_cylinder": dict(spacing=0.01),
     "wall_volume": dict(spacing=0.0125),
     "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
@@ -989,6 +993,170 @@ def plot_standing_wave(res: StandingWaveResult, path: Path) -> None:
     plt.close(fig)
 
 
+# =================================================================== oscillating cylinder
+@dataclass
+class OscillatingCylinderResult:
+    """Figures of :func:`oscillating_cylinder` (NaN where the run diverged: see ``error``)."""
+
+    spacing: float
+    radius: float  # m, R
+    period: float  # s
+    angle_amplitude: float  # rad
+    viscosity: float  # m^2/s
+    viscosity_model: str
+    boundary_pressure: str
+    pressure_gradient: str
+    n_fluid: int = 0
+    error: str | None = None
+    steps: int = 0
+    wall_seconds: float = 0.0
+    surface_speed: float = math.nan  # U0 = R angle_amplitude omega, m/s
+    layer: float = math.nan  # delta = sqrt(2 nu / omega), m
+    gap: np.ndarray = field(default_factory=lambda: np.zeros(0))  # r - R, bin middles, m
+    # the first harmonic of the mean azimuthal speed in each ring, over U0 (complex: its
+    # amplitude, and its phase, negative when behind the surface), and the exact one's
+    measured: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+    exact: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+    max_error: float = math.nan  # largest |measured - exact| for r - R < 3 delta
+    amplitude_at_layer: float = math.nan  # |measured| / |exact| at r - R = delta
+    lag_error_at_layer: float = math.nan  # measured lag - exact lag at r - R = delta, rad
+
+    name = "oscillating_cylinder"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.gap) > 0
+        return [
+            Measure("largest |u - u_exact| / U0 of the first harmonic, r - R < 3 delta",
+                    self.max_error, "0", f"< {CYLINDER_TOL:g}",
+                    ok and self.max_error < CYLINDER_TOL),
+            Measure("amplitude at r - R = delta over the exact one", self.amplitude_at_layer,
+                    "1", "reported", None),
+            Measure("phase lag at r - R = delta minus the exact one", self.lag_error_at_layer,
+                    "0", "reported", None, "rad"),
+        ]
+
+
+def bessel_k1(z):
+    """The modified Bessel function of the second kind K_1 for complex ``z`` with
+    ``Re z > 0``, from its integral ``int_0^inf exp(-z cosh t) cosh t dt`` (trapezoid rule
+    on [0, 8]; exact to 1e-10 for |z| >= 0.5, as the tests check)."""
+    t = np.linspace(0.0, 8.0, 8001)
+    f = np.exp(-np.multiply.outer(np.asarray(z, dtype=complex), np.cosh(t))) * np.cosh(t)
+    dt = t[1] - t[0]
+    return dt * (f.sum(axis=-1) - 0.5 * (f[..., 0] + f[..., -1]))
+
+
+def oscillating_cylinder(spacing: float = 0.02, radius: float = 0.2, period: float = 2.0,
+                         angle_amplitude: float = 0.1, periods: int = 3,
+                         settle_time: float = 1.0, solver: dict | None = None,
+                         viscosity_model: str = "morris") -> OscillatingCylinderResult:
+    """Stokes' second problem around a cylinder: a circle of ``radius`` in a tank of
+    water turns to and fro about its centre, ``angle_amplitude sin(omega t)``, at
+    ``period``, with a no-slip wall (``Fluid.boundary_viscosity`` at the fluid's
+    viscosity, ``viscosity_model``: Morris' Laplacian, see :func:`no_slip`). It displaces
+    no fluid, so only viscosity can move the fluid: a layer of depth
+    ``delta = sqrt(2 nu / omega)`` follows the surface, later and less with distance. The
+    exact azimuthal speed is ``Re[U0 K1(lambda r) / K1(lambda R) e^(i omega t)]``,
+    ``lambda = sqrt(i omega / nu)``, ``U0 = R angle_amplitude omega``.
+
+    The tank settles for ``settle_time`` s, the motion starts over half a second and runs
+    ``periods`` periods; the first harmonic of the mean azimuthal speed in rings one
+    spacing wide is fitted over the last two, and compared with the exact one within
+    three layer depths of the surface. ``solver`` sets :class:`sph_gym.scene.Solver`
+    fields."""
+    from .rigid import Body, DelayedOscillation, Oscillation
+    from .shapes import Circle
+
+    omega = 2.0 * math.pi / period
+    centre = np.array([1.0, 0.5])
+    scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(2.0, 1.3)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(2.0, 1.1))],
+                  bodies=[Body(parts=[Circle(center=tuple(centre), radius=radius)],
+                               kind="kinematic", motion=DelayedOscillation(
+                                   Oscillation(angle_amplitude=angle_amplitude, period=period,
+                                               ramp=0.5), start=settle_time))],
+                  solver=Solver(**(solver or {})))
+    scene.fluid.viscosity_model = viscosity_model
+    nu = float(scene.fluid.viscosity)
+    scene.fluid.boundary_viscosity = nu
+    sim = Simulation(scene)
+    u0 = radius * angle_amplitude * omega
+    delta = math.sqrt(2.0 * nu / omega)
+    res = OscillatingCylinderResult(
+        spacing=spacing, radius=radius, period=period, angle_amplitude=angle_amplitude,
+        viscosity=nu, viscosity_model=viscosity_model,
+        boundary_pressure=scene.solver.boundary_pressure,
+        pressure_gradient=scene.solver.pressure_gradient, n_fluid=sim.n_fluid,
+        surface_speed=u0, layer=delta)
+    edges = np.arange(0.0, 3.0 * delta + 0.5 * spacing, spacing)
+    samples = CYLINDER_SAMPLES * periods
+    times, rings = [], []
+    t_start = time.perf_counter()
+    try:
+        sim.advance(settle_time)
+        for k in range(1, samples + 1):
+            sim.advance(settle_time + k * period / CYLINDER_SAMPLES)
+            x = sim.positions - centre
+            r = np.hypot(x[:, 0], x[:, 1])
+            speed = (x[:, 0] * sim.v[:, 1] - x[:, 1] * sim.v[:, 0]) / np.maximum(r, 1e-12)
+            ring = np.digitize(r - radius, edges) - 1
+            inside = (ring >= 0) & (ring < len(edges) - 1)
+            total = np.bincount(ring[inside], speed[inside], minlength=len(edges) - 1)
+            count = np.bincount(ring[inside], minlength=len(edges) - 1)
+            times.append(sim.time - settle_time)
+            rings.append(total / np.maximum(count, 1))
+    except SimulationError as e:
+        res.error = str(e)
+    res.wall_seconds = time.perf_counter() - t_start
+    res.steps = sim.step_count
+    if res.error is not None:
+        return res
+    t, u = np.array(times), np.array(rings)
+    fit = t >= period * (periods - 2)
+    basis = np.stack([np.cos(omega * t[fit]), np.sin(omega * t[fit]),
+                      np.ones(int(fit.sum()))], axis=1)
+    coef = np.linalg.lstsq(basis, u[fit], rcond=None)[0]
+    # u = a cos(wt) + b sin(wt) = Re[(a - i b) e^(i w t)]: the phasor a - i b
+    res.gap = 0.5 * (edges[:-1] + edges[1:])
+    res.measured = (coef[0] - 1j * coef[1]) / u0
+    lam = np.sqrt(1j * omega / nu)
+    res.exact = bessel_k1(lam * (radius + res.gap)) / bessel_k1(lam * radius)
+    res.max_error = float(np.max(np.abs(res.measured - res.exact)))
+    m = np.interp(delta, res.gap, res.measured.real) + 1j * np.interp(delta, res.gap,
+                                                                          res.measured.imag)
+    e = bessel_k1(lam * (radius + delta)) / bessel_k1(lam * radius)
+    res.amplitude_at_layer = float(abs(m) / abs(e))
+    res.lag_error_at_layer = float(np.angle(e) - np.angle(m))
+    return res
+
+
+def plot_oscillating_cylinder(res: OscillatingCylinderResult, path: Path) -> None:
+    """Amplitude and phase lag of the first harmonic against r - R, with the exact ones."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    if len(res.gap):
+        g = res.gap / res.layer
+        a1.plot(g, np.abs(res.measured), "o-", ms=3, label="sph_gym")
+        a1.plot(g, np.abs(res.exact), "k--", lw=1, label="exact (K1)")
+        a2.plot(g, -np.angle(res.measured), "o-", ms=3, label="sph_gym")
+        a2.plot(g, -np.unwrap(np.angle(res.exact)), "k--", lw=1, label="exact (K1)")
+    a1.set_xlabel("(r - R) / delta")
+    a1.set_ylabel("amplitude / U0")
+    a2.set_xlabel("(r - R) / delta")
+    a2.set_ylabel("phase lag (rad)")
+    a1.legend(fontsize=8)
+    fig.suptitle(f"Oscillating cylinder, {res.viscosity_model!r} Laplacian, "
+                 f"{res.pressure_gradient!r} push, dx = {res.spacing:g} m: largest error "
+                 f"{res.max_error:.3g} U0", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # ============================================================================= torricelli
 @dataclass
 class TorricelliResult:
@@ -1307,6 +1475,8 @@ CHECKS = {
                   "Free slip, fluid gliding along a wall without friction"),
     "no_slip": (no_slip, plot_free_slip,
                 "No slip, the fluid's viscosity at the wall (Stokes' first problem)"),
+    "oscillating_cylinder": (oscillating_cylinder, plot_oscillating_cylinder,
+                             "Oscillating cylinder, Stokes' second problem around a circle"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     "torricelli": (torricelli, plot_torricelli,
@@ -1375,6 +1545,18 @@ def _describe(name: str, res) -> str:
                 "the speed it lost, averaged over the samples, against what a no-slip floor "
                 "takes at the same times, 2 sqrt(nu t / pi) / H of U (Stokes' first "
                 "problem).")
+    if name == "oscillating_cylinder":
+        return (f"DFSPH, {res.boundary_pressure!r} wall, {res.pressure_gradient!r} pressure "
+                f"push, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "
+                f"{res.viscosity:g} m^2/s ({res.viscosity_model!r} Laplacian) and the wall "
+                f"viscosity at it: a circle of radius {res.radius:g} m in a tank 2 m x 1.1 m "
+                f"of water turns to and fro about its centre, {res.angle_amplitude:g} rad at "
+                f"a period of {res.period:g} s (surface speed U0 = "
+                f"{res.surface_speed:.4g} m/s, layer depth delta = sqrt(2 nu / omega) = "
+                f"{res.layer:.4g} m); {res.steps} steps ({res.wall_seconds:.1f} s wall). The "
+                "first harmonic of the mean azimuthal speed in rings one spacing wide, "
+                "fitted over the last two periods, against the exact "
+                "U0 K1(lambda r) / K1(lambda R), lambda = sqrt(i omega / nu).")
     if name == "torricelli":
         return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "
                 f"{res.viscosity:g} m^2/s: a vessel {res.width:g} m wide, filled "

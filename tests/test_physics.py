@@ -30,11 +30,13 @@ from sph_gym.validation import (
     QUICK,
     VORTEX_KEEP_TOL,
     WAVE_PERIOD_TOL,
+    bessel_k1,
     cell_vortex,
     dam_break,
     free_slip,
     hydrostatic,
     no_slip,
+    oscillating_cylinder,
     standing_wave,
     torricelli,
     wall_volume,
@@ -679,6 +681,34 @@ def test_wall_viscosity_holds_a_linear_shear_through_the_wall_s_surface(boundary
     assert np.all(pull > 0.1), pull.min()
     assert abs(held.mean()) < 0.02 * pull.mean(), held.mean() / pull.mean()
     assert np.all(np.abs(held) < 0.1 * pull), ((held / pull).min(), (held / pull).max())
+
+
+def test_bessel_k1_is_the_modified_bessel_function():
+    """K1 at real arguments (tabulated values), and at complex ones it solves the modified
+    Bessel equation z^2 K'' + z K' - (z^2 + 1) K = 0."""
+    for z, k1 in ((0.5, 1.656441120003301), (1.0, 0.6019072301972346),
+                  (2.0, 0.13986588181652243)):
+        assert abs(bessel_k1(z).real - k1) < 1e-10 * k1, (z, bessel_k1(z), k1)
+    e = 1e-3
+    for z in (1.0 + 1.0j, 2.5 + 2.5j, 4.0 + 4.0j):
+        k, kp, km = bessel_k1(z), bessel_k1(z + e), bessel_k1(z - e)
+        d1, d2 = (kp - km) / (2 * e), (kp - 2 * k + km) / (e * e)
+        assert abs(z * z * d2 + z * d1 - (z * z + 1) * k) < 1e-5 * abs(z * z * k), z
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 2): the symmetric pressure push makes the particle arrangement resist "
+    "shear like an elastic solid, so the turning circle moves the fluid too far out and too "
+    "early (largest error 0.40 of U0; 0.17 with the corrected push); see "
+    "docs/validation.md, \"Oscillating cylinder\""))
+def test_oscillating_cylinder_drags_a_stokes_layer():
+    """A circle turning to and fro in water, with a no-slip wall: the first harmonic of the
+    fluid's azimuthal speed is Stokes' second problem's exact one (Bessel K1) within 0.1 of
+    the surface speed, out to three layer depths."""
+    res = oscillating_cylinder(**QUICK["oscillating_cylinder"])
+    _no_error(res)
+    assert len(res.gap) >= 10
+    assert res.max_error < 0.1, (res.max_error, np.abs(res.measured).round(3).tolist())
 
 
 def test_free_slip_check_sees_wall_friction():
