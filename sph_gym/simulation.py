@@ -380,6 +380,7 @@ class Simulation:
                                         np.asarray(s.tank.hi, float) + offset)
         if s.solver.method == "dfsph":
             self._check_free_surface()
+        self._wall_nu()  # a boundary_offset that leaves no room for the wall viscosity
 
     def _check_free_surface(self) -> None:
         """DFSPH needs fluid that can expand: refuse a scene whose fluid has no free
@@ -421,6 +422,12 @@ class Simulation:
         has = np.nonzero(nxt >= 0)[0]
         longest = float(np.max(np.hypot(*(self.xb[nxt[has]] - self.xb[has]).T))) \
             if len(has) else 0.0
+        if math.sqrt(2.0) * target > self.grid.cell:
+            deepest = (self.grid.cell / math.sqrt(2.0)) / self.scene.spacing - KEEP_OUT_MARGIN
+            raise SceneError(f"boundary_offset puts the boundary layer {depth:.3g} m "
+                             f"({depth / self.scene.spacing:.3g} spacings) behind the solids' "
+                             f"surfaces: keeping fluid out of them allows at most "
+                             f"{deepest:.3g} spacings")
         radius = max(math.sqrt(2.0) * target, math.hypot(target, 0.5 * longest))
         if radius > self.grid.cell:  # the search looks at the 3 x 3 cells around a particle
             raise ValueError(f"boundary particles {longest:.3g} m apart: keeping fluid out "
@@ -724,9 +731,14 @@ class Simulation:
         nu = float(s.fluid.boundary_viscosity)
         if nu == 0.0:
             return 0.0
-        return nu * wall_viscosity_ratio(float(s.spacing), float(self.h), float(self.hb),
-                                         float(s.boundary_sampling), float(s.boundary_depth),
-                                         s.fluid.viscosity_model)
+        try:
+            return nu * wall_viscosity_ratio(float(s.spacing), float(self.h), float(self.hb),
+                                             float(s.boundary_sampling),
+                                             float(s.boundary_depth), s.fluid.viscosity_model)
+        except ValueError as e:
+            raise SceneError(f"fluid.boundary_viscosity needs the fluid's first row in front "
+                             f"of the wall's true surface: {e}; lower boundary_offset or "
+                             f"set fluid.boundary_viscosity = 0") from None
 
     def _morris(self) -> bool:
         """Whether the viscous terms take Morris' Laplacian (Fluid.viscosity_model)."""

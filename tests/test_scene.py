@@ -643,6 +643,32 @@ def test_dfsph_refuses_fluid_with_no_free_surface(body):
         assert advice in str(err.value)
 
 
+def test_wall_viscosity_refuses_a_wall_surface_above_the_first_row():
+    """``fluid.boundary_viscosity`` is scaled for a linear shear through zero at the
+    wall's true surface; a boundary_offset that puts that surface at or above the first
+    fluid row (1.2 spacings, beyond the rest distance of 1.11) leaves no such flow, and the
+    scene is refused before any step, naming both keys."""
+    scene = _full_tank("dfsph", top=0.5)
+    scene.boundary_offset = 1.2
+    Simulation(scene)  # no wall viscosity: the offset alone is allowed
+    scene.fluid.boundary_viscosity = 0.01
+    with pytest.raises(SceneError, match="fluid.boundary_viscosity") as err:
+        Simulation(scene)
+    assert "boundary_offset" in str(err.value)
+
+
+def test_a_boundary_layer_too_deep_to_keep_fluid_out_is_refused():
+    """boundary_offset may be up to 1.5 spacings, but the keep-out correction
+    (sph_gym.coupling.keep_fluid_out) searches the 3 x 3 cells of side h around a particle
+    and reaches 1.31 spacings at most: a deeper layer is refused, naming the key (it raised
+    a ValueError about the particles' spacing before)."""
+    scene = _full_tank("dfsph", top=0.5)
+    scene.boundary_offset = 1.4
+    with pytest.raises(SceneError, match="boundary_offset") as err:
+        Simulation(scene)
+    assert "1.31 spacings" in str(err.value)
+
+
 def test_fluid_with_a_free_surface_or_wcsph_fills_a_closed_tank():
     Simulation(_full_tank("dfsph", top=0.9)).step()  # one row of air below the lid
     Simulation(_full_tank("wcsph")).step()  # WCSPH compresses it
