@@ -1142,7 +1142,7 @@ def plot_oscillating_cylinder(res: OscillatingCylinderResult, path: Path) -> Non
         g = res.gap / res.layer
         a1.plot(g, np.abs(res.measured), "o-", ms=3, label="sph_gym")
         a1.plot(g, np.abs(res.exact), "k--", lw=1, label="exact (K1)")
-        a2.plot(g, -np.angle(res.measured), "o-", ms=3, label="sph_gym")
+        a2.plot(g, -np.unwrap(np.angle(res.measured)), "o-", ms=3, label="sph_gym")
         a2.plot(g, -np.unwrap(np.angle(res.exact)), "k--", lw=1, label="exact (K1)")
     a1.set_xlabel("(r - R) / delta")
     a1.set_ylabel("amplitude / U0")
