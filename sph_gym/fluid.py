@@ -228,11 +228,11 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     n = x.shape[0]
     eps = 0.01 * h * h
     c_visc = 8.0 * nu * V
+    c_morris = 2.0 * nu * V
     for i in prange(n):
         ax = gx
         ay = gy
         if nu > 0.0 and morris:
-            c_morris = 2.0 * nu * V
             for s in range(ff_start[i], ff_start[i + 1]):
                 j = ff_idx[s]
                 dx = x[i, 0] - x[j, 0]

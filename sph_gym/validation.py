@@ -27,14 +27,16 @@ import json
 import math
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .boundary import boundary_volumes, sample_polyline, straight_wall_volume
+from .rigid import Body, DelayedOscillation, Oscillation
 from .scene import Fluid, FluidBlock, Scene, SceneError, Solid, Solver, Tank, solver_defaults
-from .shapes import Box
+from .shapes import Box, Circle
 from .simulation import Simulation, SimulationError
 
 # ---- tolerances (from the validation issue; never loosen them to make a check pass) ------
@@ -241,17 +243,24 @@ class HydrostaticResult:
         ]
 
 
-def run_checked(sim: Simulation, t_end: float, callback, res) -> None:
-    """``sim.run(t_end, callback)`` for a check: a divergence is kept in ``res.error``
-    (the check then fails with it) instead of raised; ``res.wall_seconds`` and
-    ``res.steps`` are set either way."""
+@contextmanager
+def checked(sim: Simulation, res):
+    """The run of a check inside the block: a divergence is kept in ``res.error`` (the
+    check then fails with it) instead of raised; ``res.wall_seconds`` and ``res.steps``
+    are set either way."""
     t0 = time.perf_counter()
     try:
-        sim.run(t_end, callback=callback)
+        yield
     except SimulationError as e:
         res.error = str(e)
     res.wall_seconds = time.perf_counter() - t0
     res.steps = sim.step_count
+
+
+def run_checked(sim: Simulation, t_end: float, callback, res) -> None:
+    """``sim.run(t_end, callback)`` for a check, :func:`checked`."""
+    with checked(sim, res):
+        sim.run(t_end, callback=callback)
 
 
 def hydrostatic(method: str = "dfsph", spacing: float = 0.025, width: float = 1.0,
@@ -740,8 +749,7 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
         return np.stack([np.sin(k * x[:, 0]) * np.cos(l_ * x[:, 1]),
                          -(k / l_) * np.cos(k * x[:, 0]) * np.sin(l_ * x[:, 1])], axis=1)
 
-    t_start = time.perf_counter()
-    try:
+    with checked(sim, res):
         sim.advance(settle_time)
         sim.v[:] = speed * cell(sim.positions)
         t0, times, mode = sim.time, [0.0], [1.0]
@@ -750,10 +758,6 @@ def cell_vortex(spacing: float = 0.02, speed: float = 0.05, settle_time: float =
             c = cell(sim.positions)
             times.append(sim.time - t0)
             mode.append(float((sim.v * c).sum() / (c * c).sum()) / speed)
-    except SimulationError as e:
-        res.error = str(e)
-    res.wall_seconds = time.perf_counter() - t_start
-    res.steps = sim.step_count
     if res.error is not None:
         return res
     res.time, res.mode = np.array(times), np.array(mode)
@@ -915,8 +919,7 @@ def _gliding_slab(cls, spacing: float, speed: float, depth: float, t_end: float,
               viscosity_model=scene.fluid.viscosity_model,
               boundary_pressure=scene.solver.boundary_pressure, n_fluid=sim.n_fluid)
     times, mean, floor = [], [], []
-    t_start = time.perf_counter()
-    try:
+    with checked(sim, res):
         for t in np.arange(SLIP_SAMPLE, t_end + 1e-9, SLIP_SAMPLE):
             sim.advance(float(t))
             x, vx = sim.positions, sim.velocities[:, 0]
@@ -925,10 +928,6 @@ def _gliding_slab(cls, spacing: float, speed: float, depth: float, t_end: float,
             times.append(sim.time)
             mean.append(float(vx[middle].mean()) / U)
             floor.append(float(vx[low].mean()) / U)
-    except SimulationError as e:
-        res.error = str(e)
-    res.wall_seconds = time.perf_counter() - t_start
-    res.steps = sim.step_count
     if res.error is not None:
         return res
     res.time, res.mean, res.floor = np.array(times), np.array(mean), np.array(floor)
@@ -1039,7 +1038,8 @@ class OscillatingCylinderResult:
 def bessel_k1(z):
     """The modified Bessel function of the second kind K_1 for complex ``z`` with
     ``Re z > 0``, from its integral ``int_0^inf exp(-z cosh t) cosh t dt`` (trapezoid rule
-    on [0, 8]; exact to 1e-10 for |z| >= 0.5, as the tests check)."""
+    on [0, 8]; the tests check it to 1e-10 at tabulated real values, and against the
+    Bessel equation at complex ones)."""
     t = np.linspace(0.0, 8.0, 8001)
     f = np.exp(-np.multiply.outer(np.asarray(z, dtype=complex), np.cosh(t))) * np.cosh(t)
     dt = t[1] - t[0]
@@ -1064,9 +1064,6 @@ def oscillating_cylinder(spacing: float = 0.02, radius: float = 0.2, period: flo
     spacing wide is fitted over the last two, and compared with the exact one within
     three layer depths of the surface. ``solver`` sets :class:`sph_gym.scene.Solver`
     fields."""
-    from .rigid import Body, DelayedOscillation, Oscillation
-    from .shapes import Circle
-
     omega = 2.0 * math.pi / period
     centre = np.array([1.0, 0.5])
     scene = Scene(spacing=spacing, tank=Tank(lo=(0.0, 0.0), hi=(2.0, 1.3)),
@@ -1091,8 +1088,7 @@ def oscillating_cylinder(spacing: float = 0.02, radius: float = 0.2, period: flo
     edges = np.arange(0.0, 3.0 * delta + 0.5 * spacing, spacing)
     samples = CYLINDER_SAMPLES * periods
     times, rings = [], []
-    t_start = time.perf_counter()
-    try:
+    with checked(sim, res):
         sim.advance(settle_time)
         for k in range(1, samples + 1):
             sim.advance(settle_time + k * period / CYLINDER_SAMPLES)
@@ -1105,10 +1101,6 @@ def oscillating_cylinder(spacing: float = 0.02, radius: float = 0.2, period: flo
             count = np.bincount(ring[inside], minlength=len(edges) - 1)
             times.append(sim.time - settle_time)
             rings.append(total / np.maximum(count, 1))
-    except SimulationError as e:
-        res.error = str(e)
-    res.wall_seconds = time.perf_counter() - t_start
-    res.steps = sim.step_count
     if res.error is not None:
         return res
     t, u = np.array(times), np.array(rings)

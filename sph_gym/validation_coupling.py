@@ -10,7 +10,6 @@ Each check returns a result with ``measures()`` (rows of the report, see
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from dataclasses import dataclass, field
 
@@ -22,7 +21,7 @@ from .rigid import Body
 from .scene import Fluid, FluidBlock, Scene, Solver, Tank
 from .shapes import Box, Circle, area_below
 from .simulation import Simulation, SimulationError, UnresolvedBodyWarning
-from .validation import Measure, run_checked
+from .validation import Measure, checked, run_checked
 
 ARCHIMEDES_TOL = 0.05  # relative error of the submerged fraction (the issue's)
 MOMENTUM_TOL = 1e-6  # relative, body + fluid, no gravity, no walls
@@ -145,8 +144,7 @@ def archimedes(shape: str = "box", ratio: float = 0.5, spacing: float = 0.005,
     res = ArchimedesResult(shape=shape, ratio=ratio, spacing=spacing, size=size,
                            settle_time=settle_time, n_fluid=sim.n_fluid)
     ts, fr, levels, surfaces, ys, angles = [], [], [], [], [], []
-    t0 = time.perf_counter()
-    try:
+    with checked(sim, res):
         t = 0.0
         while t < settle_time - 1e-12:
             t = min(t + record_every, settle_time)
@@ -160,10 +158,6 @@ def archimedes(shape: str = "box", ratio: float = 0.5, spacing: float = 0.005,
             surfaces.append(_surface_far(sim, float(sim.body_pos[0, 0]), 1.5 * size))
             ys.append(float(sim.body_pos[0, 1]))
             angles.append(float(sim.body_angle[0]))
-    except SimulationError as e:
-        res.error = str(e)
-    res.wall_seconds = time.perf_counter() - t0
-    res.steps = sim.step_count
     res.time, res.fraction = np.array(ts), np.array(fr)
     res.level, res.body_y, res.angle = np.array(levels), np.array(ys), np.array(angles)
     res.surface = np.array(surfaces)
@@ -231,8 +225,7 @@ def momentum(spacing: float = 0.02, t_end: float = 0.5, friction: float = 0.1,
     scale = float(np.hypot(*p0))
     body_momentum = float(sim.body_mass[0] * np.hypot(*sim.body_vel[0]))
     ts, errs, speeds, third = [], [], [], []
-    t0 = time.perf_counter()
-    try:
+    with checked(sim, res):
         while sim.time < t_end:
             pf = sim.mass * sim.velocities.sum(axis=0)
             sim.step()
@@ -242,10 +235,6 @@ def momentum(spacing: float = 0.02, t_end: float = 0.5, friction: float = 0.1,
             ts.append(sim.time)
             errs.append(float(np.hypot(*(total() - p0)) / scale))
             speeds.append(float(np.hypot(*sim.body_vel[0])))
-    except SimulationError as e:
-        res.error = str(e)
-    res.wall_seconds = time.perf_counter() - t0
-    res.steps = sim.step_count
     res.time, res.rel_error, res.body_speed = np.array(ts), np.array(errs), np.array(speeds)
     res.third_law_step = np.array(third)
     res.third_law = max(third) if third else math.nan
