@@ -373,10 +373,24 @@ def _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell, nx,
 @kernel()
 def _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max, xb,
                  nxt, prv, target, lim, flag):
-    """flag[i] = 1 where fluid particle i needs a correction (see keep_fluid_out)."""
+    """flag[i] = 1 where fluid particle i needs a correction (see keep_fluid_out). Most
+    particles have no solid particle in their 3 x 3 cells: they are told apart first, by
+    the cells' counts alone (the full search costs four times as much even when it finds
+    nothing to look at, docs/performance.md, optimisation 9)."""
     for i in prange(x.shape[0]):
-        _, _, _, k = _smallest_push(x[i, 0], x[i, 1], sorted_xb, order, cell_start, lox, loy,
-                                    inv_cell, nx, ny, r2max, xb, nxt, prv, target, lim)
+        px = x[i, 0]
+        py = x[i, 1]
+        gy0, gy1, c0, c1 = block_of(px, py, lox, loy, inv_cell, nx, ny)
+        empty = True
+        for gy in range(gy0, gy1):
+            row = gy * nx
+            if cell_start[row + c1] > cell_start[row + c0]:
+                empty = False
+        if empty:
+            flag[i] = 0
+            continue
+        _, _, _, k = _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell,
+                                    nx, ny, r2max, xb, nxt, prv, target, lim)
         flag[i] = 1 if k >= 0 else 0
 
 
