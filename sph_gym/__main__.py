@@ -11,7 +11,10 @@ simulation that diverges exits with code 1, after writing the frames it made. Ev
 ``1 / fps`` simulated seconds it writes the particle state to ``DIR/frames/frame_NNNNN.npz``
 (arrays ``positions``, ``velocities``, ``densities``, ``pressures``, scalars ``time`` and
 ``step``) and renders a video frame; the video goes to ``DIR/<scene>.gif`` unless
-``--video`` or ``--no-video`` says otherwise. ``DIR`` defaults to ``out/<scene>``.
+``--video`` or ``--no-video`` says otherwise. ``DIR`` defaults to ``out/<scene>``. Frames
+are taken at the end of the step that reaches their time; a step longer than ``1 / fps``
+gives one .npz frame (its ``time`` says when), shown in the video at every frame time it
+passed, so that the video plays at the simulated pace.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import numpy as np
 COLOR_BY = ("speed", "pressure", "density")
 SOLVERS = ("dfsph", "wcsph")
 VIDEO_SUFFIXES = (".gif", ".mp4")
+MAX_FPS = 1000.0  # as output.fps in a scene file (sph_gym.scene.Output)
 DELEGATED = {"validate": "sph_gym.validation", "bench": "sph_gym.bench"}
 
 # colour map and unit of each --color-by choice
@@ -74,7 +78,7 @@ def load_scene(spec: str):
 # ---------------------------------------------------------------------------------- parser
 
 
-def _positive(kind: str):
+def _positive(kind: str, most: float = math.inf):
     def parse(text: str) -> float:
         try:
             v = float(text)
@@ -82,6 +86,8 @@ def _positive(kind: str):
             raise argparse.ArgumentTypeError(f"{kind} must be a number, got {text!r}") from None
         if not (math.isfinite(v) and v > 0):
             raise argparse.ArgumentTypeError(f"{kind} must be a positive number, got {text!r}")
+        if v > most:
+            raise argparse.ArgumentTypeError(f"{kind} must be at most {most:g}, got {text!r}")
         return v
 
     parse.__name__ = kind
@@ -121,8 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write the .npz frames only, no rendering and no video")
     run.add_argument("--color-by", choices=COLOR_BY,
                      help="particle colour (default: the scene's output.color_by)")
-    run.add_argument("--fps", type=_positive("fps"), metavar="F",
-                     help="frames per simulated second (default: the scene's output.fps)")
+    run.add_argument("--fps", type=_positive("fps", MAX_FPS), metavar="F",
+                     help="frames per simulated second, at most "
+                          f"{MAX_FPS:g} (default: the scene's output.fps)")
     run.add_argument("--spacing", type=_positive("spacing"), metavar="DX",
                      help="particle spacing, m (default: the scene's spacing)")
     run.add_argument("--solver", choices=SOLVERS,
@@ -143,6 +150,8 @@ def _video_path(args, out_dir: Path, name: str) -> Path | None:
     if args.no_video:
         return None
     path = Path(args.video) if args.video else out_dir / f"{name}.gif"
+    if path.is_dir():
+        raise UsageError(f"--video {str(path)!r} is a folder: name a .gif or .mp4 file")
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise UsageError(f"--video {str(path)!r}: the suffix must be one of "
                          f"{', '.join(VIDEO_SUFFIXES)}")
@@ -199,15 +208,19 @@ class _Recorder:
         return np.asarray(sim.densities, dtype=np.float64)
 
     def __call__(self, sim=None, info=None) -> None:
-        """Save a frame if the simulated time reached the next frame time (one per call)."""
-        if self.sim.time < self.next_index / self.fps - 1e-9:
+        """Save a frame if the simulated time reached the next frame time. A step longer
+        than 1 / fps passes several frame times: the state after it is saved once, and the
+        video shows it at each of them, so that the video keeps the simulated pace."""
+        reached = int(math.floor(self.sim.time * self.fps + 1e-9)) + 1  # frame times so far
+        if reached <= self.next_index:
             return
         t0 = time.perf_counter()
-        self.save()
-        self.next_index = int(math.floor(self.sim.time * self.fps + 1e-9)) + 1
+        self.save(reached - self.next_index)
+        self.next_index = reached
         self.seconds += time.perf_counter() - t0
 
-    def save(self) -> None:
+    def save(self, video_frames: int = 1) -> None:
+        """One .npz frame of the present state, and ``video_frames`` video frames of it."""
         from .render import render_frame
 
         sim = self.sim
@@ -219,11 +232,12 @@ class _Recorder:
         if self.render:
             text = (f"{self.name}  t = {sim.time:.2f} s\n"
                     f"{self.color_by} {self.vmin:.4g}..{self.vmax:.4g} {_UNIT[self.color_by]}")
-            self.images.append(render_frame(
+            image = render_frame(
                 sim.positions, self.values(), bounds=self.bounds, size=self.size,
                 spacing=sim.scene.spacing, vmin=self.vmin, vmax=self.vmax,
                 cmap=_CMAP[self.color_by], boundary_positions=sim.boundary_positions,
-                polygons=sim.solid_outlines, text=text))
+                polygons=sim.solid_outlines, text=text)
+            self.images.extend([image] * video_frames)
 
 
 def _setup(args):
@@ -290,7 +304,8 @@ def _summary(sim, infos, step_seconds, name, until, wall, rec, frames_dir, video
         ]
     lines.append(f"  frames           {rec.n_frames} in {frames_dir}")
     if video is not None:
-        lines.append(f"  video            {video}")
+        lines.append(f"  video            {video} ({len(rec.images)} frames at "
+                     f"{rec.fps:g} fps)")
     return "\n".join(lines)
 
 

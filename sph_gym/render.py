@@ -577,9 +577,11 @@ def _check_fps(fps: Any) -> float:
 def write_gif(frames: Iterable[Any], path: str | Path, fps: float) -> None:
     """Write ``frames`` ((H, W, 3) uint8 arrays) as an endlessly looping GIF with Pillow.
 
-    Each frame lasts ``1000 / fps`` ms, rounded to GIF's 10 ms resolution (so fps above 50
-    play slower than asked). Pillow merges identical consecutive frames into one longer frame.
-    The parent directory is created if needed.
+    GIF times frames in steps of 10 ms: frame ``k`` ends at ``k + 1`` frame periods
+    rounded to that step, so that the GIF keeps ``fps`` on average (at 30 fps: 30, 40, 30,
+    30, 40, ... ms), and each frame lasts at least 10 ms (so fps above 100 play slower than
+    asked). Pillow merges identical consecutive frames into one longer frame. The parent
+    directory is created if needed.
     """
     from PIL import Image
 
@@ -592,7 +594,8 @@ def write_gif(frames: Iterable[Any], path: str | Path, fps: float) -> None:
         images.append(Image.fromarray(np.ascontiguousarray(a)))
     if not images:
         raise ValueError("write_gif needs at least one frame")
-    duration = max(10, int(round(100.0 / fps_f)) * 10)
+    ends = [10 * round(100.0 * (k + 1) / fps_f) for k in range(len(images))]
+    duration = [max(10, b - a) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     images[0].save(path, format="GIF", save_all=True, append_images=images[1:],

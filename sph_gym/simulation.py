@@ -17,6 +17,7 @@ import json
 import math
 import warnings
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -209,6 +210,35 @@ def lattice(lo, hi, spacing: float) -> np.ndarray:
     gy = lo[1] + (np.arange(n[1]) + 0.5) * spacing
     X, Y = np.meshgrid(gx, gy, indexing="xy")
     return np.stack([X.ravel(), Y.ravel()], axis=1)
+
+
+def _real(value, name: str) -> float:
+    """``value`` as a float, if it is one finite real number (not a bool, a string or an
+    array); else a ValueError naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
+                                                                      np.floating)):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return v
+
+
+def _real_pair(value, name: str, what: str) -> np.ndarray:
+    """``value`` as a float array of shape (2,), if it is two finite real numbers; else a
+    ValueError naming ``name`` and ``what`` they are."""
+    a = np.asarray(value) if not isinstance(value, (str, bytes)) else np.asarray([value])
+    if a.shape != (2,) or a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be two finite numbers {what}, got {value!r}")
+    return a.astype(np.float64)
+
+
+def _state_file(path) -> Path:
+    """The file :meth:`Simulation.save` writes for ``path`` (and :meth:`Simulation.load`
+    reads): ``path`` itself if it ends in ``.npz``, else with ``.npz`` added, as NumPy's
+    savez does."""
+    path = Path(path)
+    return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
 
 def _grid_tuple(g: Grid) -> tuple:
@@ -541,27 +571,23 @@ class Simulation:
         the centre of mass) and a torque (N m per metre) on dynamic ``body`` from the next
         step on, until replaced by another call or :meth:`clear_forces`. The point moves
         with the body."""
-        if not (0 <= body < self.n_bodies) or isinstance(body, bool):
+        if isinstance(body, (bool, np.bool_)) or not isinstance(body, (int, np.integer)) \
+                or not 0 <= body < self.n_bodies:
             raise ValueError(f"body must be an index in [0, {self.n_bodies}), got {body!r}")
-        f = np.asarray(force, dtype=np.float64)
-        if f.shape != (2,) or not np.all(np.isfinite(f)):
-            raise ValueError(f"force must be two finite numbers [fx, fy], got {force!r}")
-        if not math.isfinite(torque):
-            raise ValueError(f"torque must be finite, got {torque!r}")
+        f = _real_pair(force, "force", "[fx, fy]")
+        torque = _real(torque, "torque")
         if self.body_kind[body] != DYNAMIC:
             raise ValueError(f"body {body} is {KINDS[self.body_kind[body]]}: only dynamic "
                              "bodies take forces")
         r = np.zeros(2)
         if point is not None:
-            p = np.asarray(point, dtype=np.float64)
-            if p.shape != (2,) or not np.all(np.isfinite(p)):
-                raise ValueError(f"point must be two finite numbers [x, y], got {point!r}")
+            p = _real_pair(point, "point", "[x, y]")
             c, sn = math.cos(self.body_angle[body]), math.sin(self.body_angle[body])
             d = p - self.body_pos[body]
             r = np.array([c * d[0] + sn * d[1], -sn * d[0] + c * d[1]])
         self.body_force[body] = f
         self.body_force_point[body] = r
-        self.body_torque[body] = float(torque)
+        self.body_torque[body] = torque
 
     def clear_forces(self) -> None:
         self.body_force[:] = 0.0
@@ -900,8 +926,7 @@ class Simulation:
         Returns the last step's diagnostics (None if no step was needed). Falls back to
         :meth:`run` when a kinematic body's motion is a Python callable other than an
         Oscillation or DelayedOscillation."""
-        if not math.isfinite(until):
-            raise ValueError(f"advance(until=...) needs a finite time, got {until}")
+        until = self._until(until, "advance")
         args = self.advance_args()
         if args is None:
             infos = self.run(until)
@@ -1013,9 +1038,9 @@ class Simulation:
 
     def run(self, until: float, callback=None, progress: bool = False) -> list[StepInfo]:
         """Step until the simulated time reaches ``until``; ``callback(sim, info)`` after
-        each step. Returns the diagnostics of every step."""
-        if not math.isfinite(until):
-            raise ValueError(f"run(until=...) needs a finite time, got {until}")
+        each step. Returns the diagnostics of every step (none if the time is already at
+        or past ``until``)."""
+        until = self._until(until, "run")
         infos = []
         bar = None
         if progress:
@@ -1034,6 +1059,17 @@ class Simulation:
         if bar is not None:
             bar.close()
         return infos
+
+    @staticmethod
+    def _until(until, method: str) -> float:
+        """``until`` of :meth:`run` or :meth:`advance`, checked: a finite time, not
+        negative. A time the simulation has already reached leaves nothing to do (so
+        that a loop may ask for sample times closer together than a step)."""
+        t = _real(until, f"{method}(until=...)")
+        if t < 0.0:
+            raise ValueError(f"{method}(until={t:g}): a simulation's time starts at 0 and "
+                             "runs forward; to go back, restore a state (set_state, load)")
+        return t
 
     def _check(self) -> float:
         """Raise SimulationError on a NaN, a particle out of the domain (``bounds``) or a
@@ -1112,9 +1148,16 @@ class Simulation:
     def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state` of this simulation (or of one built
         from the same scene), in place."""
+        keys = (*self._STATE, *("solver_" + k for k in self.solver.state()), "time",
+                "step_count", "dt", "pressure_peak")
+        if not isinstance(state, dict) or any(k not in state for k in keys):
+            missing = [k for k in keys if k not in state] if isinstance(state, dict) else keys
+            raise ValueError(f"state must be a dict from get_state() of a simulation of the "
+                             f"same scene; it lacks {', '.join(map(repr, missing[:4]))}"
+                             f"{' ...' if len(missing) > 4 else ''}")
         for k in self._STATE:
             a = getattr(self, k)
-            if a.shape != state[k].shape:
+            if np.shape(state[k]) != a.shape:
                 raise ValueError(f"state array {k!r} has shape {state[k].shape}, this "
                                  f"simulation has {a.shape}: not the same scene")
             a[...] = state[k]
@@ -1124,23 +1167,50 @@ class Simulation:
         self.dt, self.pressure_peak = float(state["dt"]), float(state["pressure_peak"])
         self.last_info = None
 
-    def save(self, path) -> None:
-        """Write the whole state (scene included) to an ``.npz`` file."""
+    def save(self, path) -> Path:
+        """Write the whole state (scene included) to an ``.npz`` file: ``path``, with
+        ``.npz`` added if it lacks that suffix (as :meth:`load` reads it). Returns the
+        path written."""
+        path = _state_file(path)
         arrays = {k: getattr(self, k) for k in self._STATE}
         arrays.update({"solver_" + k: a for k, a in self.solver.state().items()})
         meta = dict(version=STATE_VERSION, time=self.time, step_count=self.step_count,
                     dt=self.dt, pressure_peak=self.pressure_peak, scene=self.scene.to_dict())
         np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
+        return path
 
     @classmethod
     def load(cls, path) -> Simulation:
-        """Restore a state written by :meth:`save`, exactly."""
-        with np.load(path, allow_pickle=False) as f:
-            meta = json.loads(str(f["meta"]))
+        """Restore a state written by :meth:`save` (to the same ``path``), exactly."""
+        path = _state_file(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no state file {str(path)!r}"
+                                    + (" (it is a folder)" if path.is_dir() else ""))
+        not_state = f"{str(path)!r} is not a state file written by Simulation.save"
+        try:
+            f = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"{not_state} ({e})") from None
+        with f:
+            keys = set(f.files)
+            names = ("meta", *cls._STATE)
+            if any(k not in keys for k in names):
+                raise ValueError(f"{not_state}: it lacks "
+                                 f"{', '.join(repr(k) for k in names if k not in keys)}")
+            try:
+                meta = json.loads(str(f["meta"]))
+            except ValueError:
+                meta = None
+            if not isinstance(meta, dict):
+                raise ValueError(f"{not_state}: its 'meta' is not the JSON object save writes")
             if meta.get("version") != STATE_VERSION:
                 raise ValueError(f"{path}: state file version {meta.get('version')}, "
                                  f"this sph_gym reads version {STATE_VERSION}")
             sim = cls(Scene.from_dict(meta["scene"]))
+            lacking = [k for k in sim.solver.state() if "solver_" + k not in keys]
+            if lacking:
+                raise ValueError(f"{not_state} for this solver: it lacks "
+                                 f"{', '.join(repr('solver_' + k) for k in lacking)}")
             for k in cls._STATE:
                 a = getattr(sim, k)
                 if a.shape != f[k].shape:

@@ -1681,7 +1681,12 @@ def main(argv: list[str] | None = None) -> int:
     except (SceneError, ValueError) as e:
         ap.error(str(e))
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        ap.error(f"--out {args.out!r}: a file is in the way of that folder")
+    except OSError as e:
+        ap.error(f"--out {args.out!r}: cannot create the folder ({e.strerror})")
     results = {}
     with solver_defaults(**overrides):
         for name in args.only or list(CHECKS):
