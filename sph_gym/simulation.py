@@ -212,15 +212,26 @@ def lattice(lo, hi, spacing: float) -> np.ndarray:
     return np.stack([X.ravel(), Y.ravel()], axis=1)
 
 
+def _short(value, most: int = 40) -> str:
+    """``repr(value)``, cut to ``most`` characters for an error message."""
+    r = repr(value)
+    return r if len(r) <= most else r[:most - 3] + "..."
+
+
 def _real(value, name: str) -> float:
     """``value`` as a float, if it is one finite real number (not a bool, a string or an
-    array); else a ValueError naming ``name``."""
+    array of more than one number); else a ValueError naming ``name``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
                                                                       np.floating)):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    v = float(value)
+        raise ValueError(f"{name} must be a finite number, got {_short(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the floats
+        v = math.inf
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise ValueError(f"{name} must be a finite number, got {_short(value)}")
     return v
 
 
@@ -229,7 +240,7 @@ def _real_pair(value, name: str, what: str) -> np.ndarray:
     ValueError naming ``name`` and ``what`` they are."""
     a = np.asarray(value) if not isinstance(value, (str, bytes)) else np.asarray([value])
     if a.shape != (2,) or a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be two finite numbers {what}, got {value!r}")
+        raise ValueError(f"{name} must be two finite numbers {what}, got {_short(value)}")
     return a.astype(np.float64)
 
 
