@@ -29,7 +29,16 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
     import tomli as tomllib
 
-from .shapes import SHAPES, Box, Circle, Polygon, outline_points, overlap
+from .shapes import (
+    SHAPES,
+    Box,
+    Circle,
+    Polygon,
+    _is_text,
+    outline_points,
+    overlap,
+    polygon_problem,
+)
 
 SOLVERS = ("dfsph", "wcsph")
 # The boundary models (Solver.boundary_pressure): the boundary pressure force on fluid
@@ -49,46 +58,95 @@ COLOR_BY = ("speed", "pressure", "density")
 # how deep (in spacings) a dynamic body may start inside a wall or another solid: sampled
 # outlines that only touch read a little inside each other
 OVERLAP_TOLERANCE = 0.25
+SHAPE_TYPES = tuple(SHAPES.values())
+# At most this many fluid particles (about 700 B each: docs/performance.md, 3.5 GB in all)
+MAX_FLUID_PARTICLES = 5_000_000
+# At most this many cells of the neighbour grid (side h, over the domain and one cell
+# around it: sph_gym.simulation). Each neighbour list keeps its cells' starts as int64 (the
+# fluid-fluid and fluid-boundary workspaces, and the sorts made when the scene is built),
+# some 40 B per cell: 0.8 GB at the limit, on the scale of the particle limit's memory. A
+# scene of the most fluid particles allowed, as a dam break (its column a tenth of the
+# domain), needs 1.3e7 cells; the bundled scenes, the validation scenes and the envs need
+# at most a few 1e5. Beyond the limit, a huge tank at fine spacing (1e4 m at 0.05 m: 1e10
+# cells) ran out of memory while building the grid.
+MAX_GRID_CELLS = 20_000_000
 
 
 class SceneError(ValueError):
     """A scene that cannot be simulated; the message names the key and what is allowed."""
 
 
-def _is_text(value) -> bool:
-    """A string (or bool) inside a list of numbers: numpy would convert "1" silently."""
-    if isinstance(value, (str, bytes, bool)):
-        return True
-    return isinstance(value, (list, tuple)) and any(_is_text(v) for v in value)
+def _short(value, limit: int = 60) -> str:
+    """``repr(value)`` for a message, cut after ``limit`` characters (a JSON integer may
+    have hundreds of digits)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "...(truncated)"
 
 
 def _pair(value, key: str, positive: bool = False) -> tuple[float, float]:
     if _is_text(value):
-        raise SceneError(f"{key} must be two numbers [x, y], got {value!r}")
+        raise SceneError(f"{key} must be two numbers [x, y], got {_short(value)}")
+    not_finite = f"{key} must be two finite numbers [x, y], got {_short(value)}"
     try:
         a = np.asarray(value, dtype=np.float64)
+    except OverflowError:  # an integer too large for a float
+        raise SceneError(not_finite) from None
     except (TypeError, ValueError):
-        raise SceneError(f"{key} must be two numbers [x, y], got {value!r}") from None
+        raise SceneError(f"{key} must be two numbers [x, y], got {_short(value)}") from None
     if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise SceneError(f"{key} must be two finite numbers [x, y], got {value!r}")
+        raise SceneError(not_finite)
     if positive and np.any(a <= 0):
-        raise SceneError(f"{key} must be positive, got {value!r}")
+        raise SceneError(f"{key} must be positive, got {_short(value)}")
     return float(a[0]), float(a[1])
 
 
 def _number(value, key: str, lo=None, hi=None, lo_open=False, integer=False):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise SceneError(f"{key} must be a number, got {value!r}")
-    if not math.isfinite(float(value)):
-        raise SceneError(f"{key} must be finite, got {value!r}")
+        raise SceneError(f"{key} must be a number, got {_short(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer too large for a float
+        v = math.inf
+    if not math.isfinite(v):
+        raise SceneError(f"{key} must be a finite number, got {_short(value)}")
     if integer and int(value) != value:
-        raise SceneError(f"{key} must be an integer, got {value!r}")
-    v = int(value) if integer else float(value)
+        raise SceneError(f"{key} must be an integer, got {_short(value)}")
+    if integer:
+        v = int(value)
     if lo is not None and (v <= lo if lo_open else v < lo):
-        raise SceneError(f"{key} must be {'>' if lo_open else '>='} {lo}, got {value!r}")
+        raise SceneError(f"{key} must be {'>' if lo_open else '>='} {lo}, got {_short(value)}")
     if hi is not None and v > hi:
-        raise SceneError(f"{key} must be <= {hi}, got {value!r}")
+        raise SceneError(f"{key} must be <= {hi}, got {_short(value)}")
     return v
+
+
+def _choice(value, choices, key: str) -> str:
+    """``value``, one of the strings ``choices`` (a list or table is refused, not hashed)."""
+    if not isinstance(value, str) or value not in choices:
+        raise SceneError(f"{key} must be one of {list(choices)}, got {_short(value)}")
+    return value
+
+
+def _names(types: tuple) -> str:
+    """'Solid', 'Box, Circle or Polygon', 'Tank or None': class names for a message."""
+    names = ["None" if t is type(None) else t.__name__ for t in types]
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+
+
+def _instance(value, types: tuple, key: str, hint: str = "") -> None:
+    """Refuse a ``value`` that is an instance of none of the classes ``types``."""
+    if not isinstance(value, types):
+        names = _names(types)
+        raise SceneError(f"{key} must be {'an' if names[0] in 'AEIOU' else 'a'} {names}, got "
+                         f"{type(value).__name__}{hint}")
+
+
+def _list_of(value, types: tuple, key: str, hint: str = "") -> None:
+    """Refuse a ``value`` that is not a list (or tuple) of instances of ``types``."""
+    if not isinstance(value, (list, tuple)):
+        raise SceneError(f"{key} must be a list of {_names(types)}, got {type(value).__name__}")
+    for i, item in enumerate(value):
+        _instance(item, types, f"{key}[{i}]", hint)
 
 
 @dataclass
@@ -113,9 +171,7 @@ class Fluid:
         _number(self.viscosity, f"{key}.viscosity", lo=0.0)
         _number(self.boundary_friction, f"{key}.boundary_friction", lo=0.0)
         _number(self.boundary_viscosity, f"{key}.boundary_viscosity", lo=0.0)
-        if self.viscosity_model not in VISCOSITY_MODELS:
-            raise SceneError(f"{key}.viscosity_model must be one of {list(VISCOSITY_MODELS)}, "
-                             f"got {self.viscosity_model!r}")
+        _choice(self.viscosity_model, VISCOSITY_MODELS, f"{key}.viscosity_model")
 
 
 @dataclass
@@ -168,8 +224,7 @@ class Solver:
                 setattr(self, name, value)
 
     def validate(self, key: str = "solver") -> None:
-        if self.method not in SOLVERS:
-            raise SceneError(f"{key}.method must be one of {list(SOLVERS)}, got {self.method!r}")
+        _choice(self.method, SOLVERS, f"{key}.method")
         _number(self.max_density_error, f"{key}.max_density_error", lo=0.0, lo_open=True, hi=0.5)
         _number(self.max_divergence_error, f"{key}.max_divergence_error", lo=0.0, lo_open=True,
                 hi=0.5)
@@ -179,9 +234,7 @@ class Solver:
             raise SceneError(f"{key}.max_iterations ({self.max_iterations}) must be >= "
                              f"{key}.min_iterations ({self.min_iterations})")
         _number(self.warm_start_steps, f"{key}.warm_start_steps", lo=1, hi=2, integer=True)
-        if self.pressure_gradient not in PRESSURE_GRADIENTS:
-            raise SceneError(f"{key}.pressure_gradient must be one of {list(PRESSURE_GRADIENTS)}, "
-                             f"got {self.pressure_gradient!r}")
+        _choice(self.pressure_gradient, PRESSURE_GRADIENTS, f"{key}.pressure_gradient")
         for name in ("divergence_solver", "warm_start", "residual_filter"):
             if not isinstance(getattr(self, name), bool):
                 raise SceneError(f"{key}.{name} must be true or false, got "
@@ -197,9 +250,7 @@ class Solver:
             _number(self.speed_of_sound, f"{key}.speed_of_sound", lo=0.0, lo_open=True)
         _number(self.wcsph_exponent, f"{key}.wcsph_exponent", lo=1.0)
         _number(self.jacobi_weight, f"{key}.jacobi_weight", lo=0.0, lo_open=True, hi=1.0)
-        if self.boundary_pressure not in BOUNDARY_MODELS:
-            raise SceneError(f"{key}.boundary_pressure must be one of "
-                             f"{list(BOUNDARY_MODELS)}, got {self.boundary_pressure!r}")
+        _choice(self.boundary_pressure, BOUNDARY_MODELS, f"{key}.boundary_pressure")
 
 
 _SOLVER_DEFAULTS: dict[str, Any] = {}
@@ -281,9 +332,7 @@ class Output:
 
     def validate(self, key: str = "output") -> None:
         _number(self.fps, f"{key}.fps", lo=0.0, lo_open=True, hi=1000.0)
-        if self.color_by not in COLOR_BY:
-            raise SceneError(f"{key}.color_by must be one of {list(COLOR_BY)}, "
-                             f"got {self.color_by!r}")
+        _choice(self.color_by, COLOR_BY, f"{key}.color_by")
         _number(self.width, f"{key}.width", lo=16, hi=8192, integer=True)
         _number(self.height, f"{key}.height", lo=16, hi=8192, integer=True)
 
@@ -386,12 +435,22 @@ class Scene:
     # ---- validation -------------------------------------------------------------------
     def validate(self) -> Scene:
         """Check everything that can be checked before making particles; returns self."""
+        from .rigid import Body
+
         _number(self.spacing, "spacing", lo=0.0, lo_open=True)
         _number(self.end_time, "end_time", lo=0.0)
         self.gravity = _pair(self.gravity, "gravity")
         _number(self.gravity_ramp, "gravity_ramp", lo=0.0)
         if self.boundary_offset is not None:
             _number(self.boundary_offset, "boundary_offset", lo=0.0, hi=1.5)
+        # the Python builder's types, which a file's tables always have
+        _instance(self.fluid, (Fluid,), "fluid")
+        _instance(self.solver, (Solver,), "solver")
+        _instance(self.output, (Output,), "output")
+        _instance(self.tank, (Tank, type(None)), "tank")
+        _list_of(self.blocks, (FluidBlock,), "blocks")
+        _list_of(self.solids, (Solid,), "solids", " (wrap a shape in Solid(...))")
+        _list_of(self.bodies, (Body,), "bodies", " (wrap shapes in Body(parts=[...]))")
         self.fluid.validate()
         self.solver.validate()
         self.output.validate()
@@ -407,8 +466,11 @@ class Scene:
             raise SceneError("the scene has no fluid: add at least one [[fluid_block]]")
         if self.tank is None and not self.solids and not self.bodies:
             raise SceneError("the scene has no walls: add a [tank] or [[solid]] entries")
+        for i, solid in enumerate(self.solids):
+            _instance(solid.shape, SHAPE_TYPES, f"solids[{i}].shape")
+            _check_shape_fields(vars(solid.shape), f"solid[{i}]")
         for i, b in enumerate(self.bodies):
-            b.validate(f"body[{i}]")
+            _check_body(b, f"body[{i}]")
         self._check_bodies_start_free()
         lo, hi = self.domain
         if not np.all(hi > lo):
@@ -430,9 +492,16 @@ class Scene:
                                  f"({self.spacing} m): size {size.tolist()}")
         n_est = sum(np.prod(np.floor((np.array(b.hi) - np.array(b.lo)) / self.spacing))
                     for b in self.blocks)
-        if n_est > 5e6:
+        if n_est > MAX_FLUID_PARTICLES:
             raise SceneError(f"the scene would make about {int(n_est)} fluid particles (limit "
-                             f"5,000,000): increase spacing")
+                             f"{MAX_FLUID_PARTICLES:,}): increase spacing")
+        # the neighbour grid: cells of side h over the domain and one cell around it
+        cells = float(np.prod(np.ceil((hi - lo) / self.h) + 2.0))
+        if cells > MAX_GRID_CELLS:
+            raise SceneError(f"the domain [{lo.tolist()}, {hi.tolist()}] needs {cells:,.0f} "
+                             f"neighbour grid cells of side h = {self.h:g} m (limit "
+                             f"{MAX_GRID_CELLS:,}): shrink the tank or the domain, or coarsen "
+                             f"the spacing")
         return self
 
     def _check_bodies_start_free(self) -> None:
@@ -503,9 +572,17 @@ class Scene:
     def from_file(cls, path) -> Scene:
         """Read a ``.toml`` or ``.json`` scene file (see docs/scene-format.md)."""
         path = Path(path)
+        if path.is_dir():
+            raise SceneError(f"scene file {str(path)!r} is a directory, not a .toml or .json "
+                             "file")
         if not path.is_file():
             raise SceneError(f"scene file {str(path)!r} does not exist")
-        text = path.read_text()
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise SceneError(f"scene file {path.name!r} must be UTF-8 text (byte "
+                             f"{e.object[e.start]:#04x} at offset {e.start} is not "
+                             "UTF-8)") from None
         try:
             if path.suffix == ".toml":
                 data = tomllib.loads(text)
@@ -587,32 +664,65 @@ def shape_from_dict(table, key: str):
     if not isinstance(table, dict) or "shape" not in table:
         raise SceneError(f"{key} needs a 'shape' key, one of {list(SHAPES)}")
     table = dict(table)
-    kind = table.pop("shape")
-    if not isinstance(kind, str) or kind not in SHAPES:
-        raise SceneError(f"{key}.shape must be one of {list(SHAPES)}, got {kind!r}")
+    kind = _choice(table.pop("shape"), SHAPES, f"{key}.shape")
     cls = SHAPES[kind]
     _check_keys(table, {f.name for f in dataclasses.fields(cls)}, f"{key} ({kind})")
-    # check the fields here, so that the message names the key
-    for name in ("center", "size"):
-        if name in table:
-            _pair(table[name], f"{key}.{name}", positive=name == "size")
-    if "angle" in table:
-        _number(table["angle"], f"{key}.angle")
-    if "radius" in table:
-        _number(table["radius"], f"{key}.radius", lo=0.0, lo_open=True)
-    if "vertices" in table:
-        try:
-            v = None if _is_text(table["vertices"]) else np.asarray(table["vertices"],
-                                                                     dtype=np.float64)
-        except (TypeError, ValueError):
-            v = None
-        if v is None or v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
-            raise SceneError(f"{key}.vertices must be a list of at least 3 [x, y] pairs, "
-                             f"got {table['vertices']!r}")
+    _check_shape_fields(table, key)  # here, so that the message names the key
     try:
         return cls(**table)
     except (TypeError, ValueError) as e:
         raise SceneError(f"{key}: {e}") from None
+
+
+def _check_shape_fields(fields: dict, key: str) -> None:
+    """Check a shape's fields, a file's table or a shape's attributes (``vars(shape)``):
+    the same rules for files and the Python builder, the messages naming ``key``."""
+    for name in ("center", "size"):
+        if name in fields:
+            _pair(fields[name], f"{key}.{name}", positive=name == "size")
+    if "angle" in fields:
+        _number(fields["angle"], f"{key}.angle")
+    if "radius" in fields:
+        _number(fields["radius"], f"{key}.radius", lo=0.0, lo_open=True)
+    if "vertices" in fields:
+        _check_vertices(fields["vertices"], f"{key}.vertices")
+
+
+def _check_vertices(value, key: str) -> None:
+    """A polygon's vertices: at least 3 finite [x, y] pairs outlining a simple polygon."""
+    not_finite = f"{key} must be pairs of finite numbers, got {_short(value)}"
+    try:
+        v = None if _is_text(value) else np.asarray(value, dtype=np.float64)
+    except OverflowError:  # an integer too large for a float
+        raise SceneError(not_finite) from None
+    except (TypeError, ValueError):
+        v = None
+    if v is None or v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+        raise SceneError(f"{key} must be a list of at least 3 [x, y] pairs, got "
+                         f"{_short(value)}")
+    if not np.all(np.isfinite(v)):
+        raise SceneError(not_finite)
+    problem = polygon_problem(v)
+    if problem is not None:
+        raise SceneError(f"{key} must outline a simple polygon, each corner given once (the "
+                         f"last vertex connects back to the first): {problem}")
+
+
+def _check_body(body, key: str) -> None:
+    """Check a :class:`sph_gym.rigid.Body` by the rules of a file's ``[[body]]`` table:
+    the types that ``Body.validate`` takes for granted, its checks, and its parts."""
+    from .rigid import KINDS
+
+    _list_of(body.parts, SHAPE_TYPES, f"{key}.parts")
+    _choice(body.kind, KINDS, f"{key}.kind")
+    if not isinstance(body.name, str):
+        raise SceneError(f"{key}.name must be a string, got {_short(body.name)}")
+    body.validate(key)
+    for name in ("density", "mass"):  # ignored unless dynamic, but never nonsense
+        if getattr(body, name) is not None:
+            _number(getattr(body, name), f"{key}.{name}", lo=0.0, lo_open=True)
+    for j, part in enumerate(body.parts):
+        _check_shape_fields(vars(part), f"{key}.parts[{j}]")
 
 
 def shape_to_dict(shape) -> dict[str, Any]:
@@ -654,8 +764,6 @@ def body_from_dict(table, key: str):
             raise SceneError(f"unknown key {key}.{k}; allowed keys in {key}: "
                              f"{sorted(names | {'parts', 'motion', 'shape'})} (with 'shape', "
                              f"also that shape's keys)")
-    if "name" in table and not isinstance(table["name"], str):
-        raise SceneError(f"{key}.name must be a string, got {table['name']!r}")
     if motion is not None:
         motion = _from_table(Oscillation, motion, f"{key}.motion")
     shapes = [shape_from_dict(p, key if single else f"{key}.parts[{j}]")

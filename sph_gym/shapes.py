@@ -19,7 +19,24 @@ import numpy as np
 from .boundary import box_vertices, offset_polygon, polygon_area, sample_circle, sample_polyline
 
 
+def _is_text(value) -> bool:
+    """A string (or bool), alone or inside a list of numbers: numpy would convert "1"
+    silently."""
+    if isinstance(value, (str, bytes, bool)):
+        return True
+    return isinstance(value, (list, tuple)) and any(_is_text(v) for v in value)
+
+
+def _real(value, name: str) -> float:
+    """``value`` as a float; a string or bool is refused rather than converted."""
+    if _is_text(value):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
 def _vec2(value, name: str) -> np.ndarray:
+    if _is_text(value):
+        raise ValueError(f"{name} must be two numbers [x, y], got {value!r}")
     a = np.asarray(value, dtype=np.float64)
     if a.shape != (2,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be two finite numbers [x, y], got {value!r}")
@@ -40,7 +57,7 @@ class Box:
         self.size = _vec2(self.size, "box size")
         if np.any(self.size <= 0):
             raise ValueError(f"box size must be positive, got {self.size.tolist()}")
-        self.angle = float(self.angle)
+        self.angle = _real(self.angle, "box angle")
 
     def vertices(self) -> np.ndarray:
         return box_vertices(self.center, self.size, self.angle)
@@ -70,7 +87,7 @@ class Circle:
 
     def __post_init__(self):
         self.center = _vec2(self.center, "circle center")
-        self.radius = float(self.radius)
+        self.radius = _real(self.radius, "circle radius")
         if not self.radius > 0:
             raise ValueError(f"circle radius must be positive, got {self.radius}")
 
@@ -101,6 +118,9 @@ class Polygon:
     vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def __post_init__(self):
+        if _is_text(self.vertices):
+            raise ValueError(f"polygon vertices must be [x, y] pairs of numbers, got "
+                             f"{self.vertices!r}")
         v = np.asarray(self.vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
             raise ValueError("polygon vertices must be a list of at least 3 finite [x, y] "
@@ -148,6 +168,42 @@ class Polygon:
 
     def outline(self) -> np.ndarray:
         return self.vertices.copy()
+
+
+def polygon_problem(vertices) -> str | None:
+    """Why the closed polygon ``vertices`` (n, 2) is not simple: a point repeated (twice in
+    a row, or as the first and the last vertex) or two edges that meet other than
+    neighbours at their shared corner; None if it is simple. O(n^2)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    w = np.roll(v, -1, axis=0)  # edge i runs from v[i] to w[i]
+    repeated = np.all(v == w, axis=1)
+    if np.any(repeated):
+        return f"the point {_point(v[np.argmax(repeated)])} is repeated"
+    d = w - v
+    lo, hi = np.minimum(v, w), np.maximum(v, w)
+    n = len(v)
+    for i in range(n - 2):
+        j = np.arange(i + 2, n if i > 0 else n - 1)  # the edges that are not i's neighbours
+        # each edge's ends on either side of (or on) the other edge's line, and their
+        # bounding boxes overlapping (which decides for collinear edges)
+        ends_j = np.sign(_cross(d[i], v[j] - v[i])) * np.sign(_cross(d[i], w[j] - v[i]))
+        ends_i = np.sign(_cross(d[j], v[i] - v[j])) * np.sign(_cross(d[j], w[i] - v[j]))
+        boxes = np.all((lo[j] <= hi[i]) & (lo[i] <= hi[j]), axis=1)
+        meet = (ends_j <= 0) & (ends_i <= 0) & boxes
+        if np.any(meet):
+            k = j[np.argmax(meet)]
+            return (f"the edges {_point(v[i])}-{_point(w[i])} and {_point(v[k])}-"
+                    f"{_point(w[k])} cross or touch")
+    return None
+
+
+def _cross(a, b):
+    """z of the cross product of 2D vectors (along the last axis)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _point(p) -> str:
+    return f"[{float(p[0]):g}, {float(p[1]):g}]"
 
 
 def _shifted_outline(v: np.ndarray, spacing: float, offset: float) -> np.ndarray:
