@@ -30,10 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from .scene import MAX_FPS
+
 COLOR_BY = ("speed", "pressure", "density")
 SOLVERS = ("dfsph", "wcsph")
 VIDEO_SUFFIXES = (".gif", ".mp4")
-MAX_FPS = 1000.0  # as output.fps in a scene file (sph_gym.scene.Output)
 DELEGATED = {"validate": "sph_gym.validation", "bench": "sph_gym.bench"}
 
 # colour map and unit of each --color-by choice

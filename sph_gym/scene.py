@@ -70,6 +70,7 @@ MAX_FLUID_PARTICLES = 5_000_000
 # at most a few 1e5. Beyond the limit, a huge tank at fine spacing (1e4 m at 0.05 m: 1e10
 # cells) ran out of memory while building the grid.
 MAX_GRID_CELLS = 20_000_000
+MAX_FPS = 1000.0  # output.fps: frames per simulated second
 
 
 class SceneError(ValueError):
@@ -331,7 +332,7 @@ class Output:
     height: int = 480
 
     def validate(self, key: str = "output") -> None:
-        _number(self.fps, f"{key}.fps", lo=0.0, lo_open=True, hi=1000.0)
+        _number(self.fps, f"{key}.fps", lo=0.0, lo_open=True, hi=MAX_FPS)
         _choice(self.color_by, COLOR_BY, f"{key}.color_by")
         _number(self.width, f"{key}.width", lo=16, hi=8192, integer=True)
         _number(self.height, f"{key}.height", lo=16, hi=8192, integer=True)
