@@ -477,6 +477,7 @@ class Scene:
         if not np.all(hi > lo):
             raise SceneError(f"domain_hi {hi.tolist()} must be above and right of domain_lo "
                              f"{lo.tolist()}")
+        self._check_motions_in_domain(lo, hi)
         for i, b in enumerate(self.blocks):
             if np.any(np.array(b.lo) < lo) or np.any(np.array(b.hi) > hi):
                 raise SceneError(f"fluid_block[{i}] [{list(b.lo)}, {list(b.hi)}] lies outside "
@@ -504,6 +505,28 @@ class Scene:
                              f"{MAX_GRID_CELLS:,}): shrink the tank or the domain, or coarsen "
                              f"the spacing")
         return self
+
+    def _check_motions_in_domain(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """A kinematic body's prescribed oscillation must keep its centre in the domain
+        (the simulation stops a run whose body centre leaves it): at the extremes of the
+        motion, the centre of mass plus or minus ``motion.amplitude``."""
+        from .rigid import DelayedOscillation, Oscillation
+
+        for i, body in enumerate(self.bodies):
+            motion = body.motion
+            if isinstance(motion, DelayedOscillation):
+                motion = motion.oscillation
+            if body.kind != "kinematic" or not isinstance(motion, Oscillation):
+                continue
+            centre = body.mass_properties()[1]
+            a = np.asarray(motion.amplitude, dtype=np.float64)
+            for far in (centre - a, centre + a):
+                if np.any(far < lo) or np.any(far > hi):
+                    raise SceneError(
+                        f"body[{i}].motion.amplitude {a.tolist()} takes the body's centre "
+                        f"from {centre.round(6).tolist()} to {far.round(6).tolist()}, "
+                        f"outside the domain [{lo.tolist()}, {hi.tolist()}]: reduce the "
+                        "amplitude or enlarge the domain (domain_lo, domain_hi)")
 
     def _check_bodies_start_free(self) -> None:
         """A dynamic body must start inside the tank and clear of the static solids and of

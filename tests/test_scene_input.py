@@ -244,3 +244,17 @@ def test_a_body_name_must_be_a_string_in_python_too():
     with pytest.raises(SceneError, match=r"body\[0\]\.name must be a string, got 5"):
         small(bodies=[Body(parts=[BOX], density=500.0, name=5)]).validate()
 
+
+
+# ---------------------------------------------------------------- kinematic motion
+
+
+def test_a_kinematic_motion_that_leaves_the_domain_is_refused_before_running():
+    from sph_gym.rigid import Oscillation
+
+    paddle = Body(parts=[Box(center=(0.8, 0.7), size=(0.05, 0.2))], kind="kinematic",
+                  motion=Oscillation(amplitude=(50.0, 0.0), period=1.0))
+    with pytest.raises(SceneError, match=r"body\[0\]\.motion\.amplitude \[50\.0, 0\.0\]"):
+        small(bodies=[paddle]).validate()
+    paddle.motion = Oscillation(amplitude=(0.1, 0.0), period=1.0)
+    small(bodies=[paddle]).validate()
