@@ -15,6 +15,9 @@ scene is, how an action becomes forces, what the agent observes and what it is p
     _get_rew(action)          -> (reward, {term: value})
     _get_terminated()         -> bool
     _density_window()         -> (lo, hi) world rectangle of the density grid
+
+and its __init__ ends with ``self._check_scene()``: the scene built and validated once, so
+that contradictory arguments (named in ``scene_args``) are refused by the constructor.
 """
 
 from __future__ import annotations
@@ -29,7 +32,8 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from sph_gym import Scene, Simulation, SimulationError, Solver
+from sph_gym import Scene, SceneError, Simulation, SimulationError, Solver
+from sph_gym.scene import short_repr
 
 BODY_OBS_BOUND = 10.0  # the body vector is clipped to +-this (it is O(1) in normal play)
 DENSITY_OBS_MAX = 2.0  # density grid: fraction of rest density, clipped to [0, this]
@@ -50,19 +54,55 @@ def default_solver() -> Solver:
 def check_number(name: str, value, lo=None, hi=None, lo_open=False, integer=False):
     """A finite number within [lo, hi] (lo open if asked), or a ValueError naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    v = float(value)
+        raise ValueError(f"{name} must be a number, got {short_repr(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the largest float
+        v = math.inf
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be a finite number, got {short_repr(value)}")
     if integer and v != int(v):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
+        raise ValueError(f"{name} must be an integer, got {short_repr(value)}")
     bad_lo = lo is not None and (v <= lo if lo_open else v < lo)
     bad_hi = hi is not None and v > hi
     if bad_lo or bad_hi:
         left = "(" if lo_open else "["
         raise ValueError(f"{name} must be in {left}{lo if lo is not None else '-inf'}, "
-                         f"{hi if hi is not None else 'inf'}], got {value!r}")
+                         f"{hi if hi is not None else 'inf'}], got {short_repr(value)}")
     return int(v) if integer else v
+
+
+def _is_real(x) -> bool:
+    """An int or a float (Python or numpy, or a 0-d array of one), not a bool."""
+    if isinstance(x, (int, float)):
+        return not isinstance(x, bool)
+    return np.asarray(x).dtype.kind in "iuf"
+
+
+def check_real_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` (an array or nested lists of ints and floats) as a finite float64 array of
+    ``shape``, or a ValueError naming it: bools, strings, complex numbers and None are
+    refused, not cast."""
+    want = f"{name} must be an array of real numbers of shape {shape}"
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise ValueError(f"{want}, got {short_repr(value)}") from None
+    if a.dtype.kind not in "iufO":
+        raise ValueError(f"{want}, got dtype {a.dtype}")
+    if a.dtype.kind == "O" or isinstance(value, (list, tuple)):
+        # each element: numpy casts [True, 0.5] to floats, and keeps [None, 0] as objects
+        bad = [x for x in np.asarray(value, dtype=object).flat if not _is_real(x)]
+        if bad:
+            raise ValueError(f"{want}, got {short_repr(value)} (an element of type "
+                             f"{type(bad[0]).__name__})")
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got shape {a.shape}")
+    a = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got "
+                         f"{short_repr(a.tolist())}")
+    return a
 
 
 def check_range(name: str, value, lo=None, hi=None, lo_open=False) -> tuple[float, float]:
@@ -279,6 +319,24 @@ class SphEnv(gym.Env):
         scene.gravity_ramp = self.gravity_ramp
         return scene
 
+    # the constructor arguments the scene is made of (attributes of the same names), named
+    # by _check_scene's error
+    scene_args: tuple[str, ...] = ()
+
+    def _check_scene(self) -> None:
+        """Build and validate the scene once, as reset would (no particles: about a
+        millisecond), so that contradictory constructor arguments are refused here rather
+        than by the first reset. For the end of a task's __init__, after its own checks."""
+        scene = self._scene()
+        try:
+            scene.validate()
+        except SceneError as e:
+            args = ", ".join(f"{n}={getattr(self, n)!r}" for n in self.scene_args)
+            names = ", ".join(f"body[{i}] is the {b.name}" for i, b in enumerate(scene.bodies)
+                              if b.name)
+            raise ValueError(f"{type(self).__name__}: the constructor arguments {args} give "
+                             f"an invalid scene{f' ({names})' if names else ''}: {e}") from None
+
     def _run(self, sim: Simulation, until: float, callback=None) -> None:
         """sim.advance (sim.run with a callback) with this env's numba thread count
         (numba's setting is per calling thread, so other code in the process keeps its
@@ -333,21 +391,12 @@ class SphEnv(gym.Env):
     def _reset_info(self) -> dict[str, Any]:
         return {}
 
-    def _check_action(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be an array of shape {self.action_space.shape} "
-                             f"in [-1, 1], got {action!r}") from None
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got shape "
-                             f"{a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
-        return np.clip(a, -1.0, 1.0)
+    def _check_action(self, action, name: str = "action") -> np.ndarray:
+        """The action as float64, clipped to [-1, 1], or a ValueError naming it."""
+        return np.clip(check_real_array(name, action, self.action_space.shape), -1.0, 1.0)
 
     def step(self, action):
-        self._begin_step(action)
+        self._begin_step(self._check_action(action))
         try:
             self._run(self.sim, self.sim.time + self.control_period)
         except SimulationError as e:
@@ -356,13 +405,13 @@ class SphEnv(gym.Env):
 
     # a step in two halves around the simulation's advance, so that a vector env
     # (envs.vector) can advance many simulations in one call between them
-    def _begin_step(self, action) -> None:
+    def _begin_step(self, action: np.ndarray) -> None:
+        """Apply an action checked by _check_action."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (at the start, or after the "
                                "episode terminated)")
-        a = self._check_action(action)
-        self._apply_action(self.sim, a)
-        self._action = a
+        self._apply_action(self.sim, action)
+        self._action = action
         self._step_count0 = self.sim.step_count
 
     def _finish_step(self, error: SimulationError | None):

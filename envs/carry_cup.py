@@ -204,6 +204,10 @@ class CarryCupEnv(SphEnv, EzPickle):
             raise ValueError(f"hold_height {self.hold_height} m puts the cup's rim at "
                              f"{top - self.clearance:.3f} m: within the clearance of the "
                              f"tank's lid at {self.tank_size[1]} m")
+        self._check_scene()
+
+    scene_args = ("spacing", "tank_size", "cup_inner_size", "cup_wall", "cup_density",
+                  "fill_height", "hold_height", "viscosity")
 
     n_body_obs = 9
 

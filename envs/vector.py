@@ -36,7 +36,7 @@ from numba.typed import List
 from sph_gym import SimulationError
 from sph_gym.stepper import LAST_SIZE, advance_many
 
-from .base import SphEnv, check_number
+from .base import SphEnv, check_number, short_repr
 
 
 class SphVectorEnv(VectorEnv):
@@ -75,13 +75,7 @@ class SphVectorEnv(VectorEnv):
     # ---- Gymnasium vector API ---------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None):
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"reset(seed=...) needs one seed per env ({self.num_envs}), "
-                                 f"got {len(seeds)}")
+        seeds = self._seeds(seed)
         super().reset(seed=seeds[0])  # the vector env's own np_random
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
@@ -106,11 +100,20 @@ class SphVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions)
         want = (self.num_envs,) + self.single_action_space.shape
+        try:
+            a = np.asarray(actions)
+        except (TypeError, ValueError):  # ragged nesting
+            raise ValueError(f"actions must be an array of shape {want} (one action per env), "
+                             f"got {short_repr(actions)}") from None
         if a.shape != want:
             raise ValueError(f"actions must have shape {want} (one action per env), got "
                              f"{a.shape}")
+        # all checked before any env moves (the actions of envs that autoreset are ignored);
+        # a list's own rows, which numpy may have cast (one string makes all strings)
+        rows = actions if isinstance(actions, (list, tuple)) else a
+        checked = {i: env._check_action(rows[i], f"actions[{i}]")
+                   for i, env in enumerate(self.envs) if not self._autoreset[i]}
         obs = [None] * self.num_envs
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
@@ -123,7 +126,7 @@ class SphVectorEnv(VectorEnv):
                 self._elapsed[i] = 0
                 infos = self._add_info(infos, info, i)
             else:
-                env._begin_step(a[i])
+                env._begin_step(checked[i])
                 stepping.append(i)
         errors = self._advance(stepping)
         for i in stepping:
@@ -135,6 +138,26 @@ class SphVectorEnv(VectorEnv):
             infos = self._add_info(infos, info, i)
         self._autoreset = terminated | truncated
         return self._stack(obs), rewards, terminated, truncated, infos
+
+    def _seeds(self, seed) -> list[int | None]:
+        """One seed per env from reset's ``seed``: None, an int s (env i gets s + i) or a
+        sequence of num_envs ints and Nones."""
+        if seed is None:
+            return [None] * self.num_envs
+        if _is_seed(seed):
+            return [int(seed) + i for i in range(self.num_envs)]
+        try:
+            seeds = None if isinstance(seed, (str, bytes)) else list(seed)
+        except TypeError:  # not a sequence
+            seeds = None
+        if seeds is not None and len(seeds) != self.num_envs:
+            raise ValueError(f"reset(seed=...) needs one seed per env ({self.num_envs}), got "
+                             f"{len(seeds)}")
+        if seeds is None or not all(s is None or _is_seed(s) for s in seeds):
+            raise ValueError(f"seed must be None, an int >= 0 (env i gets seed + i) or a "
+                             f"list of {self.num_envs} ints >= 0 or None (one per env), got "
+                             f"{short_repr(seed)}")
+        return [None if s is None else int(s) for s in seeds]
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -189,6 +212,11 @@ class SphVectorEnv(VectorEnv):
     def _stack(self, obs: list) -> dict[str, np.ndarray]:
         out = create_empty_array(self.single_observation_space, self.num_envs)
         return concatenate(self.single_observation_space, obs, out)
+
+
+def _is_seed(s) -> bool:
+    """An int >= 0 (Python or numpy), not a bool."""
+    return isinstance(s, (int, np.integer)) and not isinstance(s, bool) and int(s) >= 0
 
 
 def vector_entry_point(env_id: str):

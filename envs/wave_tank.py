@@ -9,6 +9,7 @@ import numpy as np
 
 from sph_gym import Box, FluidBlock, Scene, Tank
 from sph_gym.rigid import Body, DelayedOscillation, Oscillation
+from sph_gym.scene import OVERLAP_TOLERANCE
 
 from .base import SphEnv, check_number, check_pair, check_range, wrap_angle
 
@@ -41,6 +42,38 @@ class WaveTankEnv(SphEnv):
             raise ValueError(f"spacing {self.spacing} m is too coarse for a float of "
                              f"{list(self.float_size)} m in water {self.water_depth} m deep: "
                              f"it must be at most a third of the smallest")
+        self._check_float_fits()
+        self._check_scene()
+
+    scene_args = ("spacing", "tank_size", "water_depth", "float_size", "float_density",
+                  "float_x")
+
+    def _check_float_fits(self) -> None:
+        """The float at rest must lie inside the tank and clear of the wave maker (touching
+        is fine, within the scene's tolerance for bodies that start in contact)."""
+        tw, th = self.tank_size
+        fw, fh = self.float_size
+        tol = OVERLAP_TOLERANCE * self.spacing
+        x, y = self.float_rest
+        at = f"float_size[0] = {fw} at float_x = {self.float_x}"
+        if x + 0.5 * fw > tw + tol:
+            raise ValueError(f"{at} reaches x = {x + 0.5 * fw:.4g} m, beyond the tank width "
+                             f"{tw} m")
+        # the float and the wave maker both straddle the water line: they overlap where
+        # their x ranges do
+        paddle_end = self.paddle_center[0] + 0.5 * self.paddle_size[0]
+        if x - 0.5 * fw < paddle_end - tol:
+            raise ValueError(f"{at} reaches back to x = {x - 0.5 * fw:.4g} m, into the wave "
+                             f"maker, which ends at x = {paddle_end:.4g} m "
+                             f"({paddle_end / tw:.3g} of the tank width)")
+        if y - 0.5 * fh < -tol:
+            raise ValueError(f"float_size[1] = {fh} at float_density = {self.float_density} "
+                             f"floats {self.float_draft:.4g} m deep, deeper than "
+                             f"water_depth = {self.water_depth} m")
+        if y + 0.5 * fh > th + tol:
+            raise ValueError(f"float_size[1] = {fh} at float_density = {self.float_density} "
+                             f"in water_depth = {self.water_depth} m reaches y = "
+                             f"{y + 0.5 * fh:.4g} m, above the tank height {th} m")
 
     # ---- derived geometry -------------------------------------------------------------
     @property

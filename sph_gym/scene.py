@@ -77,54 +77,56 @@ class SceneError(ValueError):
     """A scene that cannot be simulated; the message names the key and what is allowed."""
 
 
-def _short(value, limit: int = 60) -> str:
-    """``repr(value)`` for a message, cut after ``limit`` characters (a JSON integer may
-    have hundreds of digits)."""
-    text = repr(value)
+def short_repr(value, limit: int = 60) -> str:
+    """``repr(value)`` for an error message, cut after ``limit`` characters (a JSON integer
+    may have hundreds of digits, and one beyond Python's limit on digits has no repr)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond Python's limit on digits to print
+        return f"<{type(value).__name__} too long to print>"
     return text if len(text) <= limit else text[:limit] + "...(truncated)"
 
 
 def _pair(value, key: str, positive: bool = False) -> tuple[float, float]:
     if _is_text(value):
-        raise SceneError(f"{key} must be two numbers [x, y], got {_short(value)}")
-    not_finite = f"{key} must be two finite numbers [x, y], got {_short(value)}"
+        raise SceneError(f"{key} must be two numbers [x, y], got {short_repr(value)}")
     try:
         a = np.asarray(value, dtype=np.float64)
     except OverflowError:  # an integer too large for a float
-        raise SceneError(not_finite) from None
+        a = np.full(2, np.inf)
     except (TypeError, ValueError):
-        raise SceneError(f"{key} must be two numbers [x, y], got {_short(value)}") from None
+        raise SceneError(f"{key} must be two numbers [x, y], got {short_repr(value)}") from None
     if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise SceneError(not_finite)
+        raise SceneError(f"{key} must be two finite numbers [x, y], got {short_repr(value)}")
     if positive and np.any(a <= 0):
-        raise SceneError(f"{key} must be positive, got {_short(value)}")
+        raise SceneError(f"{key} must be positive, got {short_repr(value)}")
     return float(a[0]), float(a[1])
 
 
 def _number(value, key: str, lo=None, hi=None, lo_open=False, integer=False):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise SceneError(f"{key} must be a number, got {_short(value)}")
+        raise SceneError(f"{key} must be a number, got {short_repr(value)}")
     try:
         v = float(value)
     except OverflowError:  # an integer too large for a float
         v = math.inf
     if not math.isfinite(v):
-        raise SceneError(f"{key} must be a finite number, got {_short(value)}")
+        raise SceneError(f"{key} must be a finite number, got {short_repr(value)}")
     if integer and int(value) != value:
-        raise SceneError(f"{key} must be an integer, got {_short(value)}")
+        raise SceneError(f"{key} must be an integer, got {short_repr(value)}")
     if integer:
         v = int(value)
     if lo is not None and (v <= lo if lo_open else v < lo):
-        raise SceneError(f"{key} must be {'>' if lo_open else '>='} {lo}, got {_short(value)}")
+        raise SceneError(f"{key} must be {'>' if lo_open else '>='} {lo}, got {short_repr(value)}")
     if hi is not None and v > hi:
-        raise SceneError(f"{key} must be <= {hi}, got {_short(value)}")
+        raise SceneError(f"{key} must be <= {hi}, got {short_repr(value)}")
     return v
 
 
 def _choice(value, choices, key: str) -> str:
     """``value``, one of the strings ``choices`` (a list or table is refused, not hashed)."""
     if not isinstance(value, str) or value not in choices:
-        raise SceneError(f"{key} must be one of {list(choices)}, got {_short(value)}")
+        raise SceneError(f"{key} must be one of {list(choices)}, got {short_repr(value)}")
     return value
 
 
@@ -714,7 +716,7 @@ def _check_shape_fields(fields: dict, key: str) -> None:
 
 def _check_vertices(value, key: str) -> None:
     """A polygon's vertices: at least 3 finite [x, y] pairs outlining a simple polygon."""
-    not_finite = f"{key} must be pairs of finite numbers, got {_short(value)}"
+    not_finite = f"{key} must be pairs of finite numbers, got {short_repr(value)}"
     try:
         v = None if _is_text(value) else np.asarray(value, dtype=np.float64)
     except OverflowError:  # an integer too large for a float
@@ -723,7 +725,7 @@ def _check_vertices(value, key: str) -> None:
         v = None
     if v is None or v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
         raise SceneError(f"{key} must be a list of at least 3 [x, y] pairs, got "
-                         f"{_short(value)}")
+                         f"{short_repr(value)}")
     if not np.all(np.isfinite(v)):
         raise SceneError(not_finite)
     problem = polygon_problem(v)
@@ -740,7 +742,7 @@ def _check_body(body, key: str) -> None:
     _list_of(body.parts, SHAPE_TYPES, f"{key}.parts")
     _choice(body.kind, KINDS, f"{key}.kind")
     if not isinstance(body.name, str):
-        raise SceneError(f"{key}.name must be a string, got {_short(body.name)}")
+        raise SceneError(f"{key}.name must be a string, got {short_repr(body.name)}")
     body.validate(key)
     for name in ("density", "mass"):  # ignored unless dynamic, but never nonsense
         if getattr(body, name) is not None:

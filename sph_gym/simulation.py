@@ -66,7 +66,7 @@ from .rigid import (
     place_particles,
     reduce_to_bodies,
 )
-from .scene import BOUNDARY_MODELS, Scene, SceneError
+from .scene import BOUNDARY_MODELS, Scene, SceneError, short_repr
 from .solvers import SOLVER_CLASSES
 from .stepper import (
     ADVANCE_SERIAL,
@@ -212,12 +212,6 @@ def lattice(lo, hi, spacing: float) -> np.ndarray:
     return np.stack([X.ravel(), Y.ravel()], axis=1)
 
 
-def _short(value, most: int = 40) -> str:
-    """``repr(value)``, cut to ``most`` characters for an error message."""
-    r = repr(value)
-    return r if len(r) <= most else r[:most - 3] + "..."
-
-
 def _real(value, name: str) -> float:
     """``value`` as a float, if it is one finite real number (not a bool, a string or an
     array of more than one number); else a ValueError naming ``name``."""
@@ -225,13 +219,13 @@ def _real(value, name: str) -> float:
         value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
                                                                       np.floating)):
-        raise ValueError(f"{name} must be a finite number, got {_short(value)}")
+        raise ValueError(f"{name} must be a finite number, got {short_repr(value)}")
     try:
         v = float(value)
     except OverflowError:  # an int beyond the floats
         v = math.inf
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite number, got {_short(value)}")
+        raise ValueError(f"{name} must be a finite number, got {short_repr(value)}")
     return v
 
 
@@ -240,7 +234,7 @@ def _real_pair(value, name: str, what: str) -> np.ndarray:
     ValueError naming ``name`` and ``what`` they are."""
     a = np.asarray(value) if not isinstance(value, (str, bytes)) else np.asarray([value])
     if a.shape != (2,) or a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be two finite numbers {what}, got {_short(value)}")
+        raise ValueError(f"{name} must be two finite numbers {what}, got {short_repr(value)}")
     return a.astype(np.float64)
 
 
