@@ -1155,8 +1155,11 @@ class Simulation:
         from the same scene), in place."""
         keys = (*self._STATE, *("solver_" + k for k in self.solver.state()), "time",
                 "step_count", "dt", "pressure_peak")
-        if not isinstance(state, dict) or any(k not in state for k in keys):
-            missing = [k for k in keys if k not in state] if isinstance(state, dict) else keys
+        if not isinstance(state, dict):
+            raise ValueError(f"state must be a dict from get_state(), got "
+                             f"{type(state).__name__}")
+        missing = [k for k in keys if k not in state]
+        if missing:
             raise ValueError(f"state must be a dict from get_state() of a simulation of the "
                              f"same scene; it lacks {', '.join(map(repr, missing[:4]))}"
                              f"{' ...' if len(missing) > 4 else ''}")
