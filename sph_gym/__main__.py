@@ -350,6 +350,10 @@ def cmd_run(args) -> int:
         write_video(rec.images, video, fps=float(scene.output.fps))
     print(_summary(sim, infos, step_seconds, name, until, wall, rec, frames_dir,
                    video if rec.images else None, status))
+    stale = frames_dir.parent / f"{name}.gif"
+    if video is None and stale.is_file():
+        print(f"note: {stale} is an earlier run's video (this run wrote none)",
+              file=sys.stderr)
     if failure is not None:
         print(f"error: {failure}", file=sys.stderr)
     return code

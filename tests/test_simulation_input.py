@@ -181,3 +181,14 @@ def test_validate_refuses_an_output_folder_that_is_a_file(tmp_path, capsys):
         validate_main(["--out", str(afile), "--only", "wall_volume", "--quick"])
     assert e.value.code == 2
     assert "a file is in the way" in capsys.readouterr().err
+
+
+def test_a_run_without_video_says_that_the_video_beside_its_frames_is_an_earlier_one(
+        tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(tiny), "--until", "0.01", "--out", str(out), "--quiet"]) == 0
+    assert (out / "tiny.gif").is_file()
+    capsys.readouterr()
+    assert main(["run", str(tiny), "--until", "0.01", "--out", str(out), "--no-video",
+                 "--quiet"]) == 0
+    assert "tiny.gif is an earlier run's video" in capsys.readouterr().err
