@@ -96,6 +96,40 @@ def _policy_kwargs(cfg, grid_shape) -> dict:
                 log_std_init=p.log_std_init)
 
 
+def _make_dir(path: Path, option: str) -> None:
+    """Create the directory ``path`` (and its parents), or TrainError naming ``option``."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        why = "a file is in the way" if isinstance(e, (FileExistsError, NotADirectoryError)) \
+            else e.strerror
+        raise TrainError(f"{option}: cannot create the directory {path} ({why}); give a "
+                         "path where a directory can be created") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise TrainError(f"{option}: the directory {path} is not writable")
+
+
+def _check_seed(option: str, seed: int) -> None:
+    """TrainError unless ``seed`` can seed an episode (Gymnasium takes ints >= 0)."""
+    if seed < 0:
+        raise TrainError(f"{option} must be at least 0 (episodes are seeded with it), got {seed}")
+
+
+def _resumed_steps(resume: Path) -> int:
+    """The env steps the model file ``resume`` was trained for, or TrainError."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    if not resume.is_file():
+        raise TrainError(f"--resume {resume}: no such model file")
+    try:
+        data, _, _ = load_from_zip_file(resume, device="cpu")
+    except (ValueError, OSError) as e:
+        raise TrainError(f"--resume {resume}: not a model saved by train.py ({e})") from None
+    if not isinstance(data, dict) or "num_timesteps" not in data:
+        raise TrainError(f"--resume {resume}: not a model saved by train.py (no step count)")
+    return int(data["num_timesteps"])
+
+
 def _grid_shape(env_id: str, env_kwargs: dict):
     env = _make_env(env_id, env_kwargs)
     try:
@@ -113,6 +147,7 @@ def train(args) -> Path:
 
     from agents import load_config
     from agents.callbacks import RewardTermsCallback, SaveNormalizationCallback, TqdmCallback
+    from agents.config import MAX_N_ENVS
 
     env_id = _check_env_id(args.env)
     cfg = load_config(env_id, args.config)
@@ -121,8 +156,8 @@ def train(args) -> Path:
             raise TrainError(f"--timesteps must be positive, got {args.timesteps}")
         cfg.train.total_timesteps = args.timesteps
     if args.n_envs is not None:
-        if not 1 <= args.n_envs <= 64:
-            raise TrainError(f"--n-envs must be in 1..64, got {args.n_envs}")
+        if not 1 <= args.n_envs <= MAX_N_ENVS:
+            raise TrainError(f"--n-envs must be in 1..{MAX_N_ENVS}, got {args.n_envs}")
         cfg.train.n_envs = args.n_envs
     if not 0 <= args.seed < 1000:
         raise TrainError(f"--seed must be in 0..999 (seeds from {EVAL_SEED_START} on are "
@@ -138,6 +173,15 @@ def train(args) -> Path:
                          f"= {n_batch}: change --n-envs or the config")
     if not 1 <= args.torch_threads <= 256:
         raise TrainError(f"--torch-threads must be in 1..256, got {args.torch_threads}")
+    if args.eval_episodes < 1:
+        raise TrainError(f"--eval-episodes must be positive, got {args.eval_episodes}")
+    if args.resume is not None:
+        done = _resumed_steps(Path(args.resume))
+        if cfg.train.total_timesteps <= done:
+            raise TrainError(f"--resume {args.resume} was trained for {done} env steps: the "
+                             f"total to reach (--timesteps, else the config's "
+                             f"train.total_timesteps: {cfg.train.total_timesteps}) must be "
+                             "more")
     # the envs' subprocesses keep the other cores busy during rollouts; torch's own
     # threads would wait on them (measured: see the README's Training section)
     torch.set_num_threads(args.torch_threads)
@@ -147,7 +191,7 @@ def train(args) -> Path:
     if args.resume is None and (out / "model.zip").exists():
         raise TrainError(f"{out} already holds a trained model: give another --out, or "
                          f"--resume {out}/model.zip to continue it")
-    out.mkdir(parents=True, exist_ok=True)
+    _make_dir(out, "--out")
     (out / "checkpoints").mkdir(exist_ok=True)
     shutil.copyfile(cfg.source, out / "config.toml")
     grid = _grid_shape(env_id, cfg.env)
@@ -156,8 +200,6 @@ def train(args) -> Path:
     eval_venv = make_vec_env(env_id, cfg.env, 1, EVAL_SEED_START - 1000 + args.seed, None)
     if args.resume is not None:
         resume = Path(args.resume)
-        if not resume.is_file():
-            raise TrainError(f"--resume {resume}: no such model file")
         stats = _stats_for(resume)
         venv = VecNormalize.load(str(stats), venv) if stats else _wrap_normalize(venv, cfg, True)
         try:
@@ -399,6 +441,7 @@ def format_table(env_id: str, rows: list[dict], episodes: int, seed_start: int) 
 def evaluate(args) -> None:
     if args.episodes < 1:
         raise TrainError(f"--episodes must be positive, got {args.episodes}")
+    _check_seed("--seed-start", args.seed_start)
     loaded = _load_run(Path(args.run), args.which)
     rows = evaluate_run(Path(args.run), args.episodes, args.seed_start,
                         baselines=not args.no_baselines, loaded=loaded)
@@ -412,8 +455,12 @@ def record(args) -> None:
         raise TrainError(f"--episodes must be positive, got {args.episodes}")
     if args.out and Path(args.out).suffix.lower() not in (".gif", ".mp4"):
         raise TrainError(f"--out must end in .gif or .mp4, got {args.out}")
+    _check_seed("--seed", args.seed)
     model, env_id, env_kwargs, norm, model_path = _load_run(Path(args.run), args.which)
     out = Path(args.out) if args.out else model_path.parent / "policy.gif"
+    if out.is_dir():
+        raise TrainError(f"--out {out} is a directory; give a .gif or .mp4 file path")
+    _make_dir(out.parent, "--out")
     env = _make_env(env_id, env_kwargs)
     fps = env.metadata["render_fps"]
     env.close()
@@ -478,4 +525,13 @@ if __name__ == "__main__":
     # (0.6 ms to 62 ms; measured). Only when run as a program: Numba re-reads the variable
     # whenever it compiles and refuses a new value in a process whose threads have started.
     os.environ["NUMBA_NUM_THREADS"] = "1"
-    raise SystemExit(main())
+    from agents import ConfigError
+
+    # a malformed config is an error, not a traceback; main() itself raises it, for callers
+    # that inspect it (tests/test_train.py)
+    try:
+        code = main()
+    except ConfigError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        code = 2
+    raise SystemExit(code)

@@ -11,12 +11,14 @@ and the features extractor's), ``[env]`` (keyword arguments of the env).
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_type_hints
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+MAX_N_ENVS = 64  # parallel envs (subprocesses), as train.py's --n-envs
 
 
 class ConfigError(ValueError):
@@ -79,16 +81,31 @@ class TrainConfig:
         if (p.n_steps * t.n_envs) % p.batch_size:
             raise ConfigError(f"{self.source}: ppo.batch_size ({p.batch_size}) must divide "
                               f"ppo.n_steps * train.n_envs ({p.n_steps * t.n_envs})")
+        if t.n_envs > MAX_N_ENVS:
+            raise ConfigError(f"{self.source}: train.n_envs must be at most {MAX_N_ENVS}, "
+                              f"got {t.n_envs}")
         for name in ("learning_rate", "clip_range", "vf_coef", "max_grad_norm"):
-            if not getattr(p, name) > 0:
-                raise ConfigError(f"{self.source}: ppo.{name} must be positive")
+            if not 0 < getattr(p, name) < math.inf:
+                raise ConfigError(f"{self.source}: ppo.{name} must be a finite number > 0, "
+                                  f"got {getattr(p, name)}")
         for name in ("gamma", "gae_lambda"):
             if not 0 < getattr(p, name) <= 1:
                 raise ConfigError(f"{self.source}: ppo.{name} must be in (0, 1]")
-        if p.ent_coef < 0:
-            raise ConfigError(f"{self.source}: ppo.ent_coef must be >= 0")
+        if not 0 <= p.ent_coef < math.inf:
+            raise ConfigError(f"{self.source}: ppo.ent_coef must be a finite number >= 0, "
+                              f"got {p.ent_coef}")
+        if not math.isfinite(self.policy.log_std_init):
+            raise ConfigError(f"{self.source}: policy.log_std_init must be a finite number, "
+                              f"got {self.policy.log_std_init}")
         if not self.policy.net_arch or min(self.policy.net_arch) < 1:
             raise ConfigError(f"{self.source}: policy.net_arch must be a list of positive ints")
+        if min(self.policy.cnn_channels, default=1) < 1:
+            raise ConfigError(f"{self.source}: policy.cnn_channels must be positive ints, "
+                              f"got {self.policy.cnn_channels}")
+        for name in ("body_hidden", "features_dim"):
+            if getattr(self.policy, name) < 1:
+                raise ConfigError(f"{self.source}: policy.{name} must be at least 1, "
+                                  f"got {getattr(self.policy, name)}")
         return self
 
     def ppo_kwargs(self) -> dict[str, Any]:
@@ -142,7 +159,7 @@ def load_config(env_id: str, path: str | Path | None = None) -> TrainConfig:
                           f"(see {CONFIG_DIR} for examples)")
     try:
         data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ConfigError(f"{path}: not valid TOML: {e}") from None
     sections = {"train": TrainSection, "ppo": PPOSection, "policy": PolicySection, "env": dict}
     unknown = sorted(set(data) - set(sections) - {"env_id"})

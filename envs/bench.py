@@ -129,18 +129,29 @@ def cold_start(env_id: str) -> tuple[list[float], list[float]]:
     return out[0], out[1]
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (here, not sph_gym.bench's: that imports Numba, which
+    must wait until NUMBA_NUM_THREADS is set)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m envs.bench", description=__doc__.split("\n")[0])
-    p.add_argument("--steps", type=int, default=400, help="env steps timed per measurement")
-    p.add_argument("--n-envs", type=int, nargs="+", default=[2, 8],
+    p.add_argument("--steps", type=_positive_int, default=400,
+                   help="env steps timed per measurement")
+    p.add_argument("--n-envs", type=_positive_int, nargs="+", default=[2, 8],
                    help="numbers of envs for the vectorised measurements")
-    p.add_argument("--threads", type=int, default=os.cpu_count(),
+    p.add_argument("--threads", type=_positive_int, default=os.cpu_count(),
                    help="threads of the compiled vector env")
     p.add_argument("--ids", nargs="+", default=None, help="env IDs (default: all)")
     p.add_argument("--no-cold-start", action="store_true", help="skip the compile timing")
     args = p.parse_args(argv)
-    if args.steps < 1 or min(args.n_envs) < 1 or args.threads < 1:
-        p.error("--steps, --n-envs and --threads must be at least 1")
     # this process: up to ``threads`` Numba threads for the vector env (the single env
     # uses one, its numba_threads default)
     os.environ.setdefault("NUMBA_NUM_THREADS", str(max(args.threads, 1)))
@@ -151,6 +162,10 @@ def main(argv=None) -> None:
 
     args.threads = min(args.threads, numba.config.NUMBA_NUM_THREADS)
 
+    unknown = [i for i in args.ids or () if i not in ENV_IDS]
+    if unknown:
+        p.error(f"--ids: unknown env ID(s) {', '.join(unknown)}; available: "
+                f"{', '.join(ENV_IDS)}")
     ids = args.ids or list(ENV_IDS)
     cmd = (f"python -m envs.bench --steps {args.steps} --n-envs "
            f"{' '.join(map(str, args.n_envs))} --threads {args.threads}")

@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .scene import Fluid, FluidBlock, Scene, Solver, Tank
+from .scene import Fluid, FluidBlock, Scene, SceneError, Solver, Tank
 from .simulation import Simulation, SimulationError
 
 TANK_LO, TANK_HI = (-2.0, 0.0), (2.0, 4.0)
@@ -96,6 +96,73 @@ PYSPH_DRIVER = PEER_DRIVER.with_name("pysph_bench.py")
 
 class BenchError(RuntimeError):
     """The benchmark cannot run as asked; the message says what to change."""
+
+
+# ---- argument types (shared by the benchmark tools) ---------------------------------------
+def int_at_least(lo: int):
+    """argparse type: an integer of at least ``lo``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {lo}"
+    return parse
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    value = _finite(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, got {text!r}")
+    return value
+
+
+def writable_file(text: str) -> str:
+    """argparse type: a file path whose folder exists and is writable."""
+    path = Path(text)
+    folder = path.parent
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file path")
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: its folder {str(folder)!r} does not "
+                                         "exist or is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text!r}: its folder {str(folder)!r} is not "
+                                         "writable")
+    return text
+
+
+def check_scenes(ap: argparse.ArgumentParser, option: str, values, make) -> None:
+    """``ap.error`` naming ``option`` and the value unless ``make(value)`` builds a valid
+    scene for every value: checked before anything is compiled or run."""
+    for value in values:
+        try:
+            make(value)
+        except (BenchError, SceneError) as e:
+            ap.error(f"{option} {value!r}: {e}")
 
 
 # ---- the scene ----------------------------------------------------------------------------
@@ -713,13 +780,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Benchmark the reference 2D dam break at several particle radii, beside "
                     "the peer SPlisHSPlasH when it is installed, and PySPH's 2D dam break "
                     "beside PySPH when it is (see benchmarks/README.md).")
-    ap.add_argument("--radii", type=float, nargs="+", default=list(DEFAULT_RADII),
+    ap.add_argument("--radii", type=positive_float, nargs="+", default=list(DEFAULT_RADII),
                     metavar="R", help="peer particle radii r, m; our spacing is 2 r "
                                       "(default: %(default)s)")
-    ap.add_argument("--sim-time", type=float, default=None, metavar="T",
+    ap.add_argument("--sim-time", type=positive_float, default=None, metavar="T",
                     help=f"simulated seconds timed per radius (default {DEFAULT_SIM_TIME:g} s, "
                          f"{FINE_SIM_TIME:g} s for r < {FINE_RADIUS:g})")
-    ap.add_argument("--threads", type=int, default=_cores(),
+    ap.add_argument("--threads", type=int_at_least(1), default=_cores(),
                     help="threads for both codes (default: all cores, %(default)s)")
     ap.add_argument("--solver", choices=("dfsph", "wcsph"), default="dfsph")
     ap.add_argument("--peer-python", default=None, metavar="PATH",
@@ -734,16 +801,17 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--pysph-python", default=None, metavar="PATH",
                     help="python of a virtualenv with PySPH: also run its 2D dam break "
                          f"beside sph-gym on the same geometry (default: ${PYSPH_ENV})")
-    ap.add_argument("--pysph-sim-time", type=float, default=PYSPH_SIM_TIME, metavar="T",
+    ap.add_argument("--pysph-sim-time", type=positive_float, default=PYSPH_SIM_TIME,
+                    metavar="T",
                     help="simulated seconds timed in the PySPH comparison "
                          "(default %(default)g)")
     ap.add_argument("--pysph-only", action="store_true",
                     help="run only the PySPH comparison (and the compile-time probe)")
     ap.add_argument("--skip-compile-time", action="store_true",
                     help="do not measure the Numba compile time")
-    ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
+    ap.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT, metavar="S",
                     help="wall seconds allowed per run (default %(default)g)")
-    ap.add_argument("--json", default=None, metavar="PATH",
+    ap.add_argument("--json", type=writable_file, default=None, metavar="PATH",
                     help="also write every number, per-step records included, to this file")
     # hidden: one measurement in this process, printed as one JSON line
     ap.add_argument("--one", type=float, default=None, help=argparse.SUPPRESS)
@@ -851,14 +919,15 @@ def main(argv: list[str] | None = None) -> int:
         row = run_one(args.one, t, args.solver, args.wall_limit)
         print(ONE_MARK + json.dumps(row), flush=True)
         return 0
-    if args.threads < 1:
-        ap.error("--threads must be at least 1")
-    if any(not r > 0 for r in args.radii):
-        ap.error("--radii must be positive")
-    if args.sim_time is not None and not args.sim_time > 0:
-        ap.error("--sim-time must be positive")
-    if not args.pysph_sim_time > 0:
-        ap.error("--pysph-sim-time must be positive")
+    if args.no_peer and args.peer_python:
+        ap.error("--no-peer and --peer-python contradict each other: give one of them")
+    if args.pysph_only and args.sim_time is not None:
+        ap.error("--sim-time does not apply with --pysph-only (it times the radii): give "
+                 "--pysph-sim-time")
+    if len(set(args.radii)) < len(args.radii):
+        ap.error(f"--radii must not repeat a radius, got {' '.join(map(repr, args.radii))}")
+    if not args.pysph_only:
+        check_scenes(ap, "--radii", args.radii, lambda r: reference_scene(r, args.solver))
     try:
         result = run_benchmark(args, log=sys.stderr)
     except BenchError as e:

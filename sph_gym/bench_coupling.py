@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from .bench import BLOCK_HI, BLOCK_LO, reference_scene
+from .bench import BLOCK_HI, BLOCK_LO, check_scenes, int_at_least, positive_float, reference_scene
 from .rigid import Body
 from .shapes import Box
 from .simulation import Simulation
@@ -62,13 +62,14 @@ def time_scene(scene, sim_time: float) -> dict:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m sph_gym.bench_coupling",
                                 description=__doc__.split("\n\n")[0])
-    p.add_argument("--radius", type=float, default=0.0125, help="particle radius, m")
-    p.add_argument("--sim-time", type=float, default=1.0, help="simulated seconds timed")
+    p.add_argument("--radius", type=positive_float, default=0.0125, help="particle radius, m")
+    p.add_argument("--sim-time", type=positive_float, default=1.0,
+                   help="simulated seconds timed")
     p.add_argument("--threads", type=int, default=None, help="numba threads")
-    p.add_argument("--repeats", type=int, default=1, help="alternate runs, best kept")
+    p.add_argument("--repeats", type=int_at_least(1), default=1,
+                   help="alternate runs, best kept")
     a = p.parse_args(argv)
-    if not a.radius > 0 or not a.sim_time > 0 or a.repeats < 1:
-        p.error("--radius and --sim-time must be positive, --repeats at least 1")
+    check_scenes(p, "--radius", [a.radius], scene_with_boxes)
     import numba
 
     if a.threads is not None:

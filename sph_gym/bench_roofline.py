@@ -33,6 +33,8 @@ import time
 import numpy as np
 from numba import njit, prange
 
+from .bench import check_scenes, int_at_least, positive_float, reference_scene
+
 # per pass: (flops per fluid-fluid pair, bytes per fluid-fluid pair, flops per
 # fluid-boundary pair, bytes per fluid-boundary pair, flops per particle, bytes per
 # particle), counted from sph_gym.fluid / sph_gym.neighbors
@@ -138,17 +140,17 @@ def _candidates(x, cell_start, grid) -> int:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m sph_gym.bench_roofline",
                                 description=__doc__.split("\n")[0])
-    p.add_argument("--radius", type=float, default=0.0125)
+    p.add_argument("--radius", type=positive_float, default=0.0125)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--repeats", type=int, default=200)
+    p.add_argument("--repeats", type=int_at_least(1), default=200)
     args = p.parse_args(argv)
+    check_scenes(p, "--radius", [args.radius], reference_scene)
     import numba
 
     if not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
         p.error(f"--threads must be in [1, {numba.config.NUMBA_NUM_THREADS}] "
                 "(NUMBA_NUM_THREADS)")
     numba.set_num_threads(args.threads)
-    from .bench import reference_scene
     from .fluid import apply_pressure, density_and_factor, density_rate, non_pressure_acceleration
     from .neighbors import bin_points
     from .simulation import Simulation, _grid_tuple

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import resource
 import subprocess
@@ -43,6 +42,15 @@ import sys
 import time
 
 import numpy as np
+
+from .bench import (
+    BLOCK_HI,
+    BLOCK_LO,
+    check_scenes,
+    int_at_least,
+    non_negative_float,
+    reference_scene,
+)
 
 MARK = "SPH_GYM_SCALING "
 FIXED_PASSES = 4  # neighbour lists, density + factor, non-pressure forces, drift + checks
@@ -81,8 +89,12 @@ def _reset_peak() -> None:
         f.write("5")
 
 
+def radius_for(n_fluid: int) -> float:
+    """The reference scene's particle radius whose column holds about ``n_fluid``."""
+    return 0.5 * (BLOCK_HI[0] - BLOCK_LO[0]) / np.sqrt(n_fluid)
+
+
 def one(n_fluid: int, steps: int, warmup_time: float) -> dict:
-    from .bench import BLOCK_HI, BLOCK_LO, reference_scene
     from .simulation import Simulation
 
     # compile or load from the cache both builds of the step and of the keep-out (a small
@@ -100,8 +112,7 @@ def one(n_fluid: int, steps: int, warmup_time: float) -> dict:
               0.0, -9.81)
     for build in (threaded_keep_out, KEEP_OUT_SERIAL):
         build(fluid, bnd, bodies, params, grid)
-    side = BLOCK_HI[0] - BLOCK_LO[0]
-    radius = 0.5 * side / np.sqrt(n_fluid)
+    radius = radius_for(n_fluid)
     _reset_peak()
     base = _status_bytes("VmRSS")
     sim = Simulation(reference_scene(radius))
@@ -131,21 +142,18 @@ def one(n_fluid: int, steps: int, warmup_time: float) -> dict:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m sph_gym.bench_scaling",
                                 description=__doc__.split("\n")[0])
-    p.add_argument("--particles", type=int, nargs="+",
+    p.add_argument("--particles", type=int_at_least(100), nargs="+",
                    default=[1000, 4000, 16000, 64000, 100000])
-    p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--steps", type=int, default=40)
-    p.add_argument("--warmup-time", type=float, default=0.1,
+    p.add_argument("--threads", type=int_at_least(1), nargs="+", default=[1, 2])
+    p.add_argument("--steps", type=int_at_least(1), default=40)
+    p.add_argument("--warmup-time", type=non_negative_float, default=0.1,
                    help="simulated seconds stepped untimed first")
     p.add_argument("--one", type=int, default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.one is not None:
         print(MARK + json.dumps(one(args.one, args.steps, args.warmup_time)))
         return
-    if (min(args.particles) < 100 or min(args.threads) < 1 or args.steps < 1
-            or not 0.0 <= args.warmup_time < math.inf):
-        p.error("--particles >= 100, --threads >= 1, --steps >= 1, --warmup-time a finite "
-                "number >= 0")
+    check_scenes(p, "--particles", args.particles, lambda n: reference_scene(radius_for(n)))
     rows = {}
     for t in args.threads:
         for n in args.particles:
