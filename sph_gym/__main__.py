@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from .argtypes import non_negative_float, positive_float, positive_float_at_most
 from .scene import MAX_FPS
 
 COLOR_BY = ("speed", "pressure", "density")
@@ -79,32 +80,6 @@ def load_scene(spec: str):
 # ---------------------------------------------------------------------------------- parser
 
 
-def _positive(kind: str, most: float = math.inf):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{kind} must be a number, got {text!r}") from None
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{kind} must be a positive number, got {text!r}")
-        if v > most:
-            raise argparse.ArgumentTypeError(f"{kind} must be at most {most:g}, got {text!r}")
-        return v
-
-    parse.__name__ = kind
-    return parse
-
-
-def _non_negative_time(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"time must be a number, got {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"time must be a finite number >= 0, got {text!r}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
     names = ", ".join(sorted(bundled_scenes())) or "(none)"
     parser = argparse.ArgumentParser(
@@ -117,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(DIR/frames/frame_NNNNN.npz) and write a video.")
     run.add_argument("scene", metavar="SCENE",
                      help=f"a .toml/.json scene file, or a bundled scene name ({names})")
-    run.add_argument("--until", type=_non_negative_time, metavar="T",
+    run.add_argument("--until", type=non_negative_float, metavar="T",
                      help="simulated time to stop at, s (default: the scene's end_time)")
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/<scene>)")
     video = run.add_mutually_exclusive_group()
@@ -128,10 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write the .npz frames only, no rendering and no video")
     run.add_argument("--color-by", choices=COLOR_BY,
                      help="particle colour (default: the scene's output.color_by)")
-    run.add_argument("--fps", type=_positive("fps", MAX_FPS), metavar="F",
+    run.add_argument("--fps", type=positive_float_at_most(MAX_FPS), metavar="F",
                      help="frames per simulated second, at most "
                           f"{MAX_FPS:g} (default: the scene's output.fps)")
-    run.add_argument("--spacing", type=_positive("spacing"), metavar="DX",
+    run.add_argument("--spacing", type=positive_float, metavar="DX",
                      help="particle spacing, m (default: the scene's spacing)")
     run.add_argument("--solver", choices=SOLVERS,
                      help="pressure solver (default: the scene's solver.method)")

@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .argtypes import int_at_least, positive_float, writable_file
 from .scene import Fluid, FluidBlock, Scene, SceneError, Solver, Tank
 from .simulation import Simulation, SimulationError
 
@@ -96,63 +97,6 @@ PYSPH_DRIVER = PEER_DRIVER.with_name("pysph_bench.py")
 
 class BenchError(RuntimeError):
     """The benchmark cannot run as asked; the message says what to change."""
-
-
-# ---- argument types (shared by the benchmark tools) ---------------------------------------
-def int_at_least(lo: int):
-    """argparse type: an integer of at least ``lo``."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-        if value < lo:
-            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {value}")
-        return value
-
-    parse.__name__ = f"integer >= {lo}"
-    return parse
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    value = _finite(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    value = _finite(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {text!r}")
-    return value
-
-
-def writable_file(text: str) -> str:
-    """argparse type: a file path whose folder exists and is writable."""
-    path = Path(text)
-    folder = path.parent
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file path")
-    if not folder.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r}: its folder {str(folder)!r} does not "
-                                         "exist or is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise argparse.ArgumentTypeError(f"{text!r}: its folder {str(folder)!r} is not "
-                                         "writable")
-    return text
 
 
 def check_scenes(ap: argparse.ArgumentParser, option: str, values, make) -> None:

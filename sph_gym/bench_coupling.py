@@ -19,7 +19,8 @@ import time
 
 import numpy as np
 
-from .bench import BLOCK_HI, BLOCK_LO, check_scenes, int_at_least, positive_float, reference_scene
+from .argtypes import int_at_least, positive_float
+from .bench import BLOCK_HI, BLOCK_LO, check_scenes, reference_scene
 from .rigid import Body
 from .shapes import Box
 from .simulation import Simulation

@@ -33,7 +33,8 @@ import time
 import numpy as np
 from numba import njit, prange
 
-from .bench import check_scenes, int_at_least, positive_float, reference_scene
+from .argtypes import int_at_least, positive_float
+from .bench import check_scenes, reference_scene
 
 # per pass: (flops per fluid-fluid pair, bytes per fluid-fluid pair, flops per
 # fluid-boundary pair, bytes per fluid-boundary pair, flops per particle, bytes per

@@ -43,14 +43,8 @@ import time
 
 import numpy as np
 
-from .bench import (
-    BLOCK_HI,
-    BLOCK_LO,
-    check_scenes,
-    int_at_least,
-    non_negative_float,
-    reference_scene,
-)
+from .argtypes import int_at_least, non_negative_float
+from .bench import BLOCK_HI, BLOCK_LO, check_scenes, reference_scene
 
 MARK = "SPH_GYM_SCALING "
 FIXED_PASSES = 4  # neighbour lists, density + factor, non-pressure forces, drift + checks

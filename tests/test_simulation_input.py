@@ -136,7 +136,7 @@ def test_run_refuses_a_video_path_that_is_a_folder_before_simulating(tiny, tmp_p
 
 def test_run_names_the_fps_option_and_its_limit(tiny, capsys):
     assert main(["run", str(tiny), "--fps", "5000"]) == 2
-    assert "fps must be at most 1000" in capsys.readouterr().err
+    assert "--fps: must be at most 1000" in capsys.readouterr().err
 
 
 def _gif_durations(path) -> list[int]:
