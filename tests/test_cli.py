@@ -13,29 +13,6 @@ from PIL import Image
 from sph_gym.__main__ import bundled_scenes, main
 from sph_gym.simulation import Simulation, SimulationError
 
-TINY = """\
-spacing = 0.05
-end_time = 1.0
-
-[tank]
-lo = [0.0, 0.0]
-hi = [0.6, 0.6]
-
-[[fluid_block]]
-lo = [0.0, 0.0]
-hi = [0.3, 0.4]
-
-[[solid]]
-shape = "circle"
-center = [0.45, 0.1]
-radius = 0.08
-
-[output]
-fps = 100.0
-width = 96
-height = 96
-"""
-
 
 @pytest.fixture(autouse=True, scope="module")
 def _one_thread():
@@ -46,11 +23,6 @@ def _one_thread():
     numba.set_num_threads(n)
 
 
-@pytest.fixture
-def tiny(tmp_path):
-    path = tmp_path / "tiny.toml"
-    path.write_text(TINY)
-    return path
 
 
 def test_run_writes_frames_and_gif(tiny, tmp_path, capsys):
@@ -124,9 +96,9 @@ def test_bundled_scene_by_name(tmp_path, monkeypatch, capsys):
     assert {"dam_break", "hydrostatic", "obstacle"} <= set(bundled_scenes())
 
 
-def test_bad_scene_exits_2_with_message(tmp_path, capsys):
+def test_bad_scene_exits_2_with_message(tiny, tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    bad.write_text(TINY.replace("[output]", "[solver]\nmetod = 'dfsph'\n\n[output]"))
+    bad.write_text(tiny.read_text().replace("[output]", "[solver]\nmetod = 'dfsph'\n\n[output]"))
     code = main(["run", str(bad), "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2

@@ -97,32 +97,6 @@ def test_load_says_what_is_wrong_with_the_file(tmp_path):
         Simulation.load(other)
 
 
-TINY = """\
-spacing = 0.05
-end_time = 1.0
-
-[tank]
-lo = [0.0, 0.0]
-hi = [0.6, 0.6]
-
-[[fluid_block]]
-lo = [0.0, 0.0]
-hi = [0.3, 0.4]
-
-[output]
-fps = 100.0
-width = 64
-height = 64
-"""
-
-
-@pytest.fixture
-def tiny(tmp_path):
-    path = tmp_path / "tiny.toml"
-    path.write_text(TINY)
-    return path
-
-
 def test_run_refuses_a_video_path_that_is_a_folder_before_simulating(tiny, tmp_path,
                                                                      capsys):
     folder = tmp_path / "a.gif"
