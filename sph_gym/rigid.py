@@ -29,8 +29,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .shapes import Box, Circle, Polygon
-
 KINDS = ("dynamic", "static", "kinematic")
 DYNAMIC, STATIC, KINEMATIC = 0, 1, 2
 
@@ -101,26 +99,36 @@ class Body:
     name: str = ""
 
     def validate(self, key: str) -> None:
-        from .scene import SceneError, _number, _pair
+        """Check the body by the rules of a file's ``[[body]]`` table (the messages name
+        ``key``), the Python builder's types included."""
+        from .scene import (
+            SHAPE_TYPES,
+            SceneError,
+            _check_shape_fields,
+            _choice,
+            _list_of,
+            _number,
+            _pair,
+            short_repr,
+        )
 
-        if self.kind not in KINDS:
-            raise SceneError(f"{key}.kind must be one of {list(KINDS)}, got {self.kind!r}")
+        _list_of(self.parts, SHAPE_TYPES, f"{key}.parts")
+        _choice(self.kind, KINDS, f"{key}.kind")
+        if not isinstance(self.name, str):
+            raise SceneError(f"{key}.name must be a string, got {short_repr(self.name)}")
         if not self.parts:
             raise SceneError(f"{key} has no parts: give at least one box, circle or polygon")
-        for p in self.parts:
-            if not isinstance(p, (Box, Circle, Polygon)):
-                raise SceneError(f"{key}.parts must be Box, Circle or Polygon, got {p!r}")
         self.velocity = _pair(self.velocity, f"{key}.velocity")
         _number(self.angular_velocity, f"{key}.angular_velocity")
         _number(self.friction, f"{key}.friction", lo=0.0)
-        if self.kind == "dynamic":
-            if (self.density is None) == (self.mass is None):
-                raise SceneError(f"{key}: a dynamic body needs exactly one of density "
-                                 f"(kg/m^3) or mass (kg per metre of depth)")
-            if self.density is not None:
-                _number(self.density, f"{key}.density", lo=0.0, lo_open=True)
-            if self.mass is not None:
-                _number(self.mass, f"{key}.mass", lo=0.0, lo_open=True)
+        if self.kind == "dynamic" and (self.density is None) == (self.mass is None):
+            raise SceneError(f"{key}: a dynamic body needs exactly one of density "
+                             f"(kg/m^3) or mass (kg per metre of depth)")
+        for name in ("density", "mass"):  # ignored unless dynamic, but never nonsense
+            if getattr(self, name) is not None:
+                _number(getattr(self, name), f"{key}.{name}", lo=0.0, lo_open=True)
+        for j, part in enumerate(self.parts):
+            _check_shape_fields(vars(part), f"{key}.parts[{j}]")
         if self.kind == "kinematic":
             if self.motion is None:
                 raise SceneError(f"{key}: a kinematic body needs a motion")

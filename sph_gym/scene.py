@@ -473,7 +473,7 @@ class Scene:
             _instance(solid.shape, SHAPE_TYPES, f"solids[{i}].shape")
             _check_shape_fields(vars(solid.shape), f"solid[{i}]")
         for i, b in enumerate(self.bodies):
-            _check_body(b, f"body[{i}]")
+            b.validate(f"body[{i}]")
         self._check_bodies_start_free()
         lo, hi = self.domain
         if not np.all(hi > lo):
@@ -732,23 +732,6 @@ def _check_vertices(value, key: str) -> None:
     if problem is not None:
         raise SceneError(f"{key} must outline a simple polygon, each corner given once (the "
                          f"last vertex connects back to the first): {problem}")
-
-
-def _check_body(body, key: str) -> None:
-    """Check a :class:`sph_gym.rigid.Body` by the rules of a file's ``[[body]]`` table:
-    the types that ``Body.validate`` takes for granted, its checks, and its parts."""
-    from .rigid import KINDS
-
-    _list_of(body.parts, SHAPE_TYPES, f"{key}.parts")
-    _choice(body.kind, KINDS, f"{key}.kind")
-    if not isinstance(body.name, str):
-        raise SceneError(f"{key}.name must be a string, got {short_repr(body.name)}")
-    body.validate(key)
-    for name in ("density", "mass"):  # ignored unless dynamic, but never nonsense
-        if getattr(body, name) is not None:
-            _number(getattr(body, name), f"{key}.{name}", lo=0.0, lo_open=True)
-    for j, part in enumerate(body.parts):
-        _check_shape_fields(vars(part), f"{key}.parts[{j}]")
 
 
 def shape_to_dict(shape) -> dict[str, Any]:
