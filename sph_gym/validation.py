@@ -48,6 +48,8 @@ FRONT_TOL = 0.10  # max relative error of the surge front Z at the experimental 
 WAVE_PERIOD_TOL = 0.02  # standing wave: period against linear theory
 VORTEX_KEEP_TOL = 0.5  # cell vortex: least amplitude over the viscous decay's, over 1 s
 VORTEX_SAMPLE = 0.05  # s, cell vortex: time between samples of the cell's amplitude
+DROP_AXIS_TOL = 0.05  # elliptical drop: largest relative error of either semi-axis
+DROP_SAMPLES = 40  # elliptical drop: samples of the semi-axes over the run
 # free slip: the speed a gliding slab's middle loses to the floor, over what a no-slip
 # floor (Stokes' first problem at the fluid's viscosity) would take in the same time
 SLIP_DRAG_TOL = 0.01
@@ -94,6 +96,7 @@ QUICK = {
     "dam_break": dict(spacing=0.0125),
     "standing_wave": dict(spacing=0.02),
     "cell_vortex": dict(spacing=0.02),
+    "elliptical_drop": dict(spacing=0.0125),
     "free_slip": dict(spacing=0.025),
     "no_slip": dict(spacing=0.025),
     "oscillating_cylinder": dict(spacing=0.02),
@@ -114,6 +117,7 @@ FULL = {
     "dam_break": dict(spacing=0.00625),
     "standing_wave": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
     "cell_vortex": dict(spacing=0.01, settle_time=6.0, dt_max=5e-4),
+    "elliptical_drop": dict(spacing=0.00625),
     "free_slip": dict(spacing=0.01),
     "no_slip": dict(spacing=0.01),
     "oscillating_cylinder": dict(spacing=0.01),
@@ -792,6 +796,178 @@ def plot_cell_vortex(res: CellVortexResult, path: Path) -> None:
     plt.close(fig)
 
 
+# ======================================================================= elliptical drop
+def ellipse_axes(strain_rate: float, radius: float, times) -> tuple[np.ndarray, np.ndarray]:
+    """Semi-axes ``(a, b)`` at ``times`` of an inviscid, incompressible circular drop
+    (radius ``radius``, no gravity, no surface tension) released with the velocity
+    ``u = -strain_rate x``, ``v = strain_rate y`` (Monaghan 1994, "Simulating free surface
+    flows with SPH", J. Comput. Phys. 110; Colagrossi 2005). The flow stays linear,
+    ``u = A x``, ``v = -A y``, and the drop an ellipse with ``a' = A a``, ``b' = -A b`` and
+    ``A' = A^2 (b^2 - a^2) / (a^2 + b^2)`` (from the Euler equations with the pressure
+    ``p0 (1 - x^2 / a^2 - y^2 / b^2)``, zero on the surface), so ``a b = radius^2``.
+    Integrated with classical Runge-Kutta at steps of at most 1e-3 / strain_rate."""
+
+    def rate(s):
+        A, a, b = s
+        return np.array([A * A * (b * b - a * a) / (a * a + b * b), A * a, -A * b])
+
+    times = np.asarray(times, dtype=float)
+    out = np.empty((len(times), 2))
+    state, t = np.array([-strain_rate, radius, radius]), 0.0
+    for k in np.argsort(times):
+        n = max(int(math.ceil((times[k] - t) * strain_rate / 1e-3)), 1)
+        h = (times[k] - t) / n
+        for _ in range(n):
+            k1 = rate(state)
+            k2 = rate(state + 0.5 * h * k1)
+            k3 = rate(state + 0.5 * h * k2)
+            k4 = rate(state + h * k3)
+            state = state + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        t = times[k]
+        out[k] = state[1:]
+    return out[:, 0], out[:, 1]
+
+
+@dataclass
+class EllipticalDropResult:
+    """Figures of :func:`elliptical_drop`."""
+
+    spacing: float
+    radius: float
+    strain_rate: float  # 1/s, A0 of the initial velocity (-A0 x, A0 y)
+    t_end: float
+    method: str
+    pressure_gradient: str
+    n_fluid: int = 0
+    error: str | None = None
+    steps: int = 0
+    wall_seconds: float = 0.0
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    a: np.ndarray = field(default_factory=lambda: np.zeros(0))  # m, from the second moments
+    b: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    a_exact: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    b_exact: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    b_extent: np.ndarray = field(default_factory=lambda: np.zeros(0))  # m, max |y| + dx / 2
+    a_error: float = math.nan  # largest |a / a_exact - 1| over the run
+    b_error: float = math.nan
+    area_end: float = math.nan  # a b / radius^2 at the end (1: the area kept)
+    x_end: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # positions at the end
+
+    name = "elliptical_drop"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.time) > DROP_SAMPLES
+        return [
+            Measure("semi-axis a (stretched to a/R = "
+                    f"{self.a_exact[-1] / self.radius if len(self.a_exact) else math.nan:.3g}), "
+                    "largest error", 100 * self.a_error, "Monaghan's ODE",
+                    f"< {100 * DROP_AXIS_TOL:g} %", ok and self.a_error < DROP_AXIS_TOL, "%"),
+            Measure("semi-axis b, largest error", 100 * self.b_error, "Monaghan's ODE",
+                    f"< {100 * DROP_AXIS_TOL:g} %", ok and self.b_error < DROP_AXIS_TOL, "%"),
+            Measure("area a b / R^2 at the end", self.area_end, "1", "reported", None),
+        ]
+
+
+def elliptical_drop(spacing: float = 0.0125, radius: float = 0.25, strain_rate: float = 4.0,
+                    strain: float = 0.76, method: str = "dfsph",
+                    solver: dict | None = None) -> EllipticalDropResult:
+    """Free-surface flow under large strain: a circular drop of radius ``radius`` (the
+    fluid lattice's sites inside the circle), no gravity, released with the velocity
+    ``(-strain_rate x, strain_rate y)`` and run to ``strain_rate t = strain`` (0.76: the
+    classic test, in which the drop stretches to about twice its radius). The semi-axes
+    from the particles' second moments (``a = R sqrt(<x^2> / <x^2>_0)``, and ``b`` from
+    ``y``: for a uniform ellipse ``<x^2> = a^2 / 4``) against :func:`ellipse_axes`,
+    ``DROP_SAMPLES`` times over the run. The tank's walls are two radii from the drop
+    at its longest, where no fluid reaches. ``solver`` sets any other
+    :class:`sph_gym.scene.Solver` fields."""
+    n = int(round(radius / spacing))
+    blocks = []
+    for k in range(-n, n):  # the drop, row by row: the lattice sites inside the circle
+        y = (k + 0.5) * spacing
+        m = int(math.floor(math.sqrt(max(radius * radius - y * y, 0.0)) / spacing + 0.5))
+        if m > 0:  # a hair more than one row high, so that the row is not cut by rounding
+            blocks.append(FluidBlock(lo=(-m * spacing, k * spacing),
+                                     hi=(m * spacing, (k + 1) * spacing + 1e-9 * spacing)))
+    side = 4.0 * radius
+    scene = Scene(spacing=spacing, tank=Tank(lo=(-side, -side), hi=(side, side)),
+                  blocks=blocks, gravity=(0.0, 0.0),
+                  solver=Solver(method=method, **(solver or {})))
+    sim = Simulation(scene)
+    t_end = strain / strain_rate
+    res = EllipticalDropResult(spacing=spacing, radius=radius, strain_rate=strain_rate,
+                               t_end=t_end, method=method,
+                               pressure_gradient=scene.solver.pressure_gradient,
+                               n_fluid=sim.n_fluid)
+    x = sim.positions
+    sim.v[:, 0] = -strain_rate * x[:, 0]
+    sim.v[:, 1] = strain_rate * x[:, 1]
+    sim.runaway_speed = sim._runaway_speed()  # of the velocities given after the build
+    m0 = np.mean(x * x, axis=0)
+    times, a, b, ext = [], [], [], []
+
+    def sample():
+        x = sim.positions
+        m = np.mean(x * x, axis=0)
+        times.append(sim.time)
+        a.append(radius * math.sqrt(m[0] / m0[0]))
+        b.append(radius * math.sqrt(m[1] / m0[1]))
+        ext.append(float(np.max(np.abs(x[:, 1]))) + 0.5 * spacing)
+
+    with checked(sim, res):
+        sample()
+        for t in np.linspace(0.0, t_end, DROP_SAMPLES + 1)[1:]:
+            sim.advance(t)
+            sample()
+    if res.error is not None:
+        return res
+    res.time, res.a, res.b, res.b_extent = map(np.array, (times, a, b, ext))
+    res.a_exact, res.b_exact = ellipse_axes(strain_rate, radius, res.time)
+    res.a_error = float(np.max(np.abs(res.a / res.a_exact - 1.0)))
+    res.b_error = float(np.max(np.abs(res.b / res.b_exact - 1.0)))
+    res.area_end = float(res.a[-1] * res.b[-1] / radius**2)
+    res.x_end = sim.positions.copy()
+    return res
+
+
+def plot_elliptical_drop(res: EllipticalDropResult, path: Path) -> None:
+    """The semi-axes against time with the exact ones; the drop at the end."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.2),
+                                  gridspec_kw={"width_ratios": [1.4, 1]})
+    if len(res.time):
+        s = res.strain_rate * res.time
+        t = np.linspace(0.0, res.t_end, 100)
+        ea, eb = ellipse_axes(res.strain_rate, res.radius, t)
+        ax.plot(res.strain_rate * t, ea / res.radius, "--", color="k", lw=1, label="exact")
+        ax.plot(res.strain_rate * t, eb / res.radius, "--", color="k", lw=1)
+        ax.plot(s, res.a / res.radius, "o-", ms=3, color="C0", label="a, second moment")
+        ax.plot(s, res.b / res.radius, "o-", ms=3, color="C1", label="b, second moment")
+        ax.plot(s, res.b_extent / res.radius, ":", color="C1", label="b, extent")
+        ax.plot(s, res.a * res.b / res.radius**2, "-", color="C2", lw=1,
+                label="area a b / R^2")
+    ax.set_xlabel("A0 t")
+    ax.set_ylabel("semi-axis / R")
+    ax.set_title(f"elliptical drop, {res.method.upper()}, dx = {res.spacing:g} m: largest "
+                 f"error a {100 * res.a_error:.3g} %, b {100 * res.b_error:.3g} %"
+                 + (" (diverged)" if res.error else ""), fontsize=9)
+    ax.legend(fontsize=8, loc="upper left")
+    if len(res.x_end):
+        th = np.linspace(0.0, 2.0 * math.pi, 200)
+        ax2.plot(res.x_end[:, 0], res.x_end[:, 1], ".", ms=2, color="C0")
+        ax2.plot(res.a_exact[-1] * np.cos(th), res.b_exact[-1] * np.sin(th), "-", color="k",
+                 lw=1, label="exact ellipse")
+        ax2.set_aspect("equal")
+        ax2.legend(fontsize=8, loc="upper right")
+        ax2.set_title(f"at A0 t = {res.strain_rate * res.t_end:.3g}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 @dataclass
 class FreeSlipResult:
     """Figures of :func:`free_slip`."""
@@ -1463,6 +1639,8 @@ CHECKS = {
                       "Standing wave, first sloshing mode (linear theory)"),
     "cell_vortex": (cell_vortex, plot_cell_vortex,
                     "Cell vortex, a steady flow that only viscosity may decay"),
+    "elliptical_drop": (elliptical_drop, plot_elliptical_drop,
+                        "Elliptical drop, a free surface under large strain (Monaghan 1994)"),
     "free_slip": (free_slip, plot_free_slip,
                   "Free slip, fluid gliding along a wall without friction"),
     "no_slip": (no_slip, plot_free_slip,
@@ -1522,6 +1700,15 @@ def _describe(name: str, res) -> str:
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Amplitude: the "
                 f"velocity field projected on the cell, every {VORTEX_SAMPLE:g} s for "
                 f"{res.duration:g} s.")
+    if name == "elliptical_drop":
+        return (f"{res.method.upper()}, pressure gradient {res.pressure_gradient!r}, dx = "
+                f"{res.spacing:g} m ({res.n_fluid} fluid particles, R/dx = "
+                f"{res.radius / res.spacing:g}), no gravity: a drop of radius {res.radius:g} m "
+                f"released with the velocity (-A0 x, A0 y), A0 = {res.strain_rate:g} 1/s, run "
+                f"to A0 t = {res.strain_rate * res.t_end:.3g} in {res.steps} steps "
+                f"({res.wall_seconds:.1f} s wall). Semi-axes from the particles' second "
+                f"moments, {DROP_SAMPLES} times, against the ellipse that the Euler equations "
+                "give (Monaghan 1994).")
     if name in ("free_slip", "no_slip"):
         return (f"{res.method.upper()}, {res.boundary_pressure!r} wall, dx = {res.spacing:g} m "
                 f"({res.n_fluid} fluid particles), viscosity {res.viscosity:g} m^2/s "

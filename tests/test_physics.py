@@ -33,6 +33,8 @@ from sph_gym.validation import (
     bessel_k1,
     cell_vortex,
     dam_break,
+    ellipse_axes,
+    elliptical_drop,
     free_slip,
     hydrostatic,
     no_slip,
@@ -559,6 +561,47 @@ def test_cell_vortex_does_not_spring_back(gradient):
     _no_error(res)
     assert len(res.time) >= 20
     assert res.min_ratio >= VORTEX_KEEP_TOL, (res.min_ratio, res.mode.round(3).tolist())
+
+
+def test_ellipse_axes_keep_area_and_energy():
+    """The exact drop is an ellipse of the circle's area, and with no gravity and no
+    pressure on its surface its kinetic energy, rho/8 pi a b A^2 (a^2 + b^2), is
+    conserved: A^2 (a^2 + b^2) = 2 A0^2 R^2 (A recovered as a'/a by differences)."""
+    A0, R = 4.0, 0.25
+    t = np.linspace(0.0, 0.19, 39)
+    a, b = ellipse_axes(A0, R, t)
+    np.testing.assert_allclose(a * b, R * R, rtol=1e-9)
+    assert b[-1] / R > 1.9 and a[-1] < a[0]
+    tm = 0.5 * (t[1:] + t[:-1])
+    am, bm = ellipse_axes(A0, R, tm)
+    A = (np.log(a[1:]) - np.log(a[:-1])) / np.diff(t)  # a' / a, to second order
+    np.testing.assert_allclose(A * A * (am * am + bm * bm), 2 * A0 * A0 * R * R, rtol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def drop():
+    res = elliptical_drop(**QUICK["elliptical_drop"])
+    _no_error(res)
+    return res
+
+
+def test_elliptical_drop_stretches(drop):
+    """The drop released with (-A0 x, A0 y) stretches to about twice its radius; its
+    semi-major axis b follows the exact one within 5 % (measured: 2.7 %)."""
+    assert len(drop.time) == 41
+    assert drop.b[-1] / drop.radius > 1.8, drop.b[-1]
+    assert drop.b_error < 0.05, drop.b_error
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 2): once the lattice's rows are stretched about a kernel support apart "
+    "(A0 t > 0.3), each row alone reads 1.36 times rest density, and DFSPH keeps the drop "
+    "that much too wide: a 39 % off, the area 1.35 times the circle's; see "
+    "docs/validation.md, \"Elliptical drop\""))
+def test_elliptical_drop_keeps_its_shape(drop):
+    """Both semi-axes within 5 % of the exact ellipse over the classic run (A0 t = 0.76)."""
+    assert drop.a_error < 0.05, drop.a_error
+    assert abs(drop.area_end - 1.0) < 0.05, drop.area_end
 
 
 @pytest.mark.parametrize("boundary", [
