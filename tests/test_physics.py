@@ -594,10 +594,10 @@ def test_elliptical_drop_stretches(drop):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "open (issue 2): once the lattice's rows are stretched about a kernel support apart "
-    "(A0 t > 0.3), each row alone reads 1.36 times rest density, and DFSPH keeps the drop "
-    "that much too wide: a 39 % off, the area 1.35 times the circle's; see "
-    "docs/validation.md, \"Elliptical drop\""))
+    "open (issue 2): the kernel sum of the fluid's lattice grows under a strain that keeps "
+    "the area (1.035 at A0 t = 0.32, 1.33 at 0.76), and DFSPH widens the drop to hold it "
+    "at 1: a 39 % off, the area 1.35 times the circle's; see docs/validation.md, "
+    "\"Elliptical drop\""))
 def test_elliptical_drop_keeps_its_shape(drop):
     """Both semi-axes within 5 % of the exact ellipse over the classic run (A0 t = 0.76)."""
     assert drop.a_error < 0.05, drop.a_error
@@ -926,6 +926,16 @@ def test_wall_viscosity_full_resolution(boundary):
 def test_dam_break_full_resolution():
     _check_dam_break(dam_break(**FULL["dam_break"]))
 
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 2): at R/dx = 40 the drop's minor axis is 40 % off and its area 1.38 "
+    "times the circle's (the quick check's strict xfail); docs/validation.md, "
+    "\"Elliptical drop\""))
+def test_elliptical_drop_full_resolution():
+    res = elliptical_drop(**FULL["elliptical_drop"])
+    _no_error(res)
+    assert res.a_error < 0.05 and res.b_error < 0.05, (res.a_error, res.b_error)
 
 @pytest.mark.slow
 def test_wave_and_vortex_full_resolution_corrected():
