@@ -196,7 +196,8 @@ class Solver:
     cfl: float = 0.4  # dt = cfl * dx / v_max
     dt_min: float = 1e-6  # s
     dt_max: float = 5e-3  # s
-    speed_of_sound: float | None = None  # m/s; default 10 sqrt(2 |g| H), H the fluid height
+    # m/s; default 10 max(sqrt(2 |g| H), Scene.start_speed), H the fluid height
+    speed_of_sound: float | None = None
     wcsph_exponent: float = 7.0  # Tait gamma
     # the boundary model (BOUNDARY_MODELS): "akinci" (Akinci 2012 eq. 9, seen through a
     # shorter kernel whose wall pushes the first fluid row as a mirrored fluid would:
@@ -406,11 +407,36 @@ class Scene:
 
     @property
     def speed_of_sound(self) -> float:
-        """Numerical speed of sound: the solver's, or 10x the fastest free-fall speed."""
+        """Numerical speed of sound: the solver's, or ten times the larger of the fastest
+        free-fall speed over the fluid's height and :attr:`start_speed`."""
         if self.solver.speed_of_sound is not None:
             return float(self.solver.speed_of_sound)
         g = float(np.hypot(*self.gravity))
-        return 10.0 * math.sqrt(max(2.0 * g * self.fluid_height, 1e-6))
+        return 10.0 * max(math.sqrt(max(2.0 * g * self.fluid_height, 1e-6)), self.start_speed)
+
+    @property
+    def start_speed(self) -> float:
+        """The fastest motion the scene itself sets (m/s): its fluid blocks' initial
+        velocities, its dynamic bodies' initial velocity plus spin times their reach, and
+        its kinematic bodies' oscillations at their peak (with their ramp). A motion given
+        as another callable is not counted."""
+        from .rigid import Oscillation
+
+        top = max((math.hypot(*b.velocity) for b in self.blocks), default=0.0)
+        for body in self.bodies:
+            pts = np.concatenate([p.outline() for p in body.parts]) if body.parts else None
+            reach = (float(np.max(np.hypot(*(pts - pts.mean(axis=0)).T)))
+                     if pts is not None else 0.0)
+            if body.kind == "dynamic":
+                top = max(top, math.hypot(*body.velocity) + abs(body.angular_velocity) * reach)
+            motion = getattr(body.motion, "oscillation", body.motion)
+            if body.kind == "kinematic" and isinstance(motion, Oscillation):
+                rate = 2.0 * math.pi / motion.period
+                if motion.ramp > 0.0:
+                    rate += 0.5 * math.pi / motion.ramp
+                top = max(top, rate * (math.hypot(*motion.amplitude)
+                                       + abs(motion.angle_amplitude) * reach))
+        return top
 
     @property
     def domain(self) -> tuple[np.ndarray, np.ndarray]:

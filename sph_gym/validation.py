@@ -891,7 +891,10 @@ def elliptical_drop(spacing: float = 0.0125, radius: float = 0.25, strain_rate: 
     side = 4.0 * radius
     scene = Scene(spacing=spacing, tank=Tank(lo=(-side, -side), hi=(side, side)),
                   blocks=blocks, gravity=(0.0, 0.0),
-                  solver=Solver(method=method, **(solver or {})))
+                  # the derived speed of sound cannot see the velocities given after the
+                  # build: ten times the fastest of them, as Scene.speed_of_sound derives
+                  solver=Solver(method=method, **{"speed_of_sound": 10.0 * strain_rate * radius,
+                                                  **(solver or {})}))
     sim = Simulation(scene)
     t_end = strain / strain_rate
     res = EllipticalDropResult(spacing=spacing, radius=radius, strain_rate=strain_rate,

@@ -87,6 +87,32 @@ def test_dam_break_is_the_reference_scene():
     assert sv.speed_of_sound is None  # derived, not frozen
 
 
+def test_derived_speed_of_sound_follows_the_fastest_start():
+    """Ten times the free-fall speed over the fluid's height, or ten times the fastest
+    motion the scene sets, whichever is larger: a block thrown without gravity gets a
+    stiff enough WCSPH (it got 0.01 m/s), a still scene keeps the free-fall figure."""
+    def scene(**kw):
+        return Scene(spacing=0.05, tank=Tank(lo=(0, 0), hi=(2, 2)), **kw)
+
+    still = scene(blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.5))])
+    assert still.start_speed == 0.0
+    assert still.speed_of_sound == pytest.approx(10 * np.sqrt(2 * 9.81 * 0.5))
+    thrown = scene(blocks=[FluidBlock(lo=(0.5, 0.5), hi=(1, 1), velocity=(3.0, 4.0))],
+                   gravity=(0.0, 0.0))
+    assert thrown.speed_of_sound == pytest.approx(50.0)
+    spun = scene(blocks=[FluidBlock(lo=(0, 0), hi=(2, 0.5))],
+                 bodies=[Body(parts=[Box(center=(1.0, 1.0), size=(0.2, 0.2))], density=500.0,
+                              velocity=(30.0, 0.0), angular_velocity=100.0)])
+    assert spun.start_speed == pytest.approx(30.0 + 100.0 * np.hypot(0.1, 0.1))
+    paddle = scene(blocks=[FluidBlock(lo=(0, 0), hi=(2, 0.5))],
+                   bodies=[Body(parts=[Box(center=(1.0, 1.0), size=(0.2, 0.2))],
+                                kind="kinematic",
+                                motion=Oscillation(amplitude=(0.5, 0.0), period=0.1))])
+    assert paddle.start_speed == pytest.approx(2 * np.pi / 0.1 * 0.5)
+    assert paddle.speed_of_sound == pytest.approx(10 * paddle.start_speed)
+    assert scene(blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.5))], gravity=(0.0, 0.0),
+                 solver=Solver(speed_of_sound=7.0)).speed_of_sound == 7.0
+
 def test_hydrostatic_and_obstacle_scenes():
     h = Scene.from_file(SCENES_DIR / "hydrostatic.toml")
     assert h.spacing == 0.02 and h.end_time == 3.0
