@@ -147,8 +147,7 @@ def _color_range(scene, color_by: str) -> tuple[float, float]:
     g = max(float(np.hypot(*scene.gravity)), 1e-6)
     height = max(scene.fluid_height, scene.spacing)
     if color_by == "speed":  # up to the free-fall speed from the top of the fluid
-        v0 = max((float(np.hypot(*b.velocity)) for b in scene.blocks), default=0.0)
-        return 0.0, max(math.sqrt(2.0 * g * height), v0, 1e-6)
+        return 0.0, max(math.sqrt(2.0 * g * height), scene.start_speed, 1e-6)
     if color_by == "pressure":  # up to the hydrostatic pressure at the bottom
         return 0.0, rho0 * g * height
     return 0.98 * rho0, 1.02 * rho0  # density: +-2 % around rest density

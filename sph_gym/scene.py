@@ -401,9 +401,17 @@ class Scene:
 
     @property
     def fluid_height(self) -> float:
+        """The fluid blocks' extent along gravity (m): with gravity pointing down, the top
+        of the highest block minus the bottom of the lowest; without gravity, the same
+        vertical extent; 1 m if there are no blocks."""
         if not self.blocks:
             return 1.0
-        return max(b.hi[1] for b in self.blocks) - min(b.lo[1] for b in self.blocks)
+        gx, gy = float(self.gravity[0]), float(self.gravity[1])
+        g = math.hypot(gx, gy)
+        ux, uy = (gx / g, gy / g) if g > 0.0 else (0.0, -1.0)
+        depth = [x * ux + y * uy for b in self.blocks for x in (b.lo[0], b.hi[0])
+                 for y in (b.lo[1], b.hi[1])]
+        return max(depth) - min(depth)
 
     @property
     def speed_of_sound(self) -> float:

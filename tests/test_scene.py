@@ -112,6 +112,12 @@ def test_derived_speed_of_sound_follows_the_fastest_start():
     assert paddle.speed_of_sound == pytest.approx(10 * paddle.start_speed)
     assert scene(blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.5))], gravity=(0.0, 0.0),
                  solver=Solver(speed_of_sound=7.0)).speed_of_sound == 7.0
+    # the height is the fluid's extent along gravity, whichever way it points
+    sideways = scene(blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.5))], gravity=(-9.81, 0.0))
+    assert sideways.fluid_height == pytest.approx(1.0)
+    assert sideways.speed_of_sound == pytest.approx(10 * np.sqrt(2 * 9.81 * 1.0))
+    tilted = scene(blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.5))], gravity=(-3.0, -4.0))
+    assert tilted.fluid_height == pytest.approx(0.6 * 1.0 + 0.8 * 0.5)
 
 def test_hydrostatic_and_obstacle_scenes():
     h = Scene.from_file(SCENES_DIR / "hydrostatic.toml")
