@@ -858,11 +858,13 @@ class EllipticalDropResult:
     def measures(self) -> list[Measure]:
         ok = self.error is None and len(self.time) > DROP_SAMPLES
         return [
-            Measure("semi-axis a (stretched to a/R = "
+            Measure("semi-axis a (the exact one shrinks to a/R = "
                     f"{self.a_exact[-1] / self.radius if len(self.a_exact) else math.nan:.3g}), "
                     "largest error", 100 * self.a_error, "Monaghan's ODE",
                     f"< {100 * DROP_AXIS_TOL:g} %", ok and self.a_error < DROP_AXIS_TOL, "%"),
-            Measure("semi-axis b, largest error", 100 * self.b_error, "Monaghan's ODE",
+            Measure("semi-axis b (grows to b/R = "
+                    f"{self.b_exact[-1] / self.radius if len(self.b_exact) else math.nan:.3g}), "
+                    "largest error", 100 * self.b_error, "Monaghan's ODE",
                     f"< {100 * DROP_AXIS_TOL:g} %", ok and self.b_error < DROP_AXIS_TOL, "%"),
             Measure("area a b / R^2 at the end", self.area_end, "1", "reported", None),
         ]
