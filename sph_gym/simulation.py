@@ -76,6 +76,7 @@ from .stepper import (
     METHOD_WCSPH,
     MOTION_COLUMNS,
     STEP_SERIAL,
+    UNTIL_SLACK,
 )
 from .stepper import advance as compiled_advance
 from .stepper import keep_out as compiled_keep_out
@@ -1042,9 +1043,10 @@ class Simulation:
         return self.last_info
 
     def run(self, until: float, callback=None, progress: bool = False) -> list[StepInfo]:
-        """Step until the simulated time reaches ``until``; ``callback(sim, info)`` after
-        each step. Returns the diagnostics of every step (none if the time is already at
-        or past ``until``)."""
+        """Step until the simulated time reaches ``until`` (within a millionth of the last
+        step, ``sph_gym.stepper.UNTIL_SLACK``, so that the rounding of the summed time
+        never costs an extra step); ``callback(sim, info)`` after each step. Returns the
+        diagnostics of every step (none if the time is already at or past ``until``)."""
         until = self._until(until, "run")
         infos = []
         bar = None
@@ -1053,7 +1055,7 @@ class Simulation:
 
             bar = tqdm(total=round(until - self.time, 6), unit="sim s", leave=False,
                        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} sim s [{elapsed}<{remaining}]")
-        while self.time < until - 1e-12:
+        while self.time < until - UNTIL_SLACK * self.dt:
             t0 = self.time
             info = self.step()
             infos.append(info)

@@ -314,6 +314,11 @@ def keep_out(fluid, bnd, bodies, params, grid):
 # 0: no motion, 1: an sph_gym.rigid.Oscillation, 2: a DelayedOscillation (of t - start,
 # at rest until ``start``)
 MOTION_COLUMNS = 8
+# run(until) and advance(until) stop once the time is within this fraction of the last
+# step of ``until``: a step is never taken for what the rounding of the summed time
+# leaves short (an absolute 1e-12 s took an extra step in long runs, whose summed time
+# drifts by more, and so at a larger length and time scale than at a smaller one)
+UNTIL_SLACK = 1e-6
 LAST_SIZE = 8  # the diagnostics advance() leaves in ``last``
 
 
@@ -367,15 +372,15 @@ def gravity_at(t, g):
 def advance(fluid, bnd, bodies, solver, params, grid, work, motion, pos0, gravity, clock,
             until, last):
     """Simulation.run(until) without a callback: steps (kinematic bodies placed, then
-    :func:`step`) while ``clock[0] < until - 1e-12``. ``clock`` = [time, dt, pressure
-    peak, step count] is updated; ``last`` receives the last step's diagnostics [dt,
+    :func:`step`) while ``clock[0] < until - UNTIL_SLACK * clock[1]``. ``clock`` = [time,
+    dt, pressure peak, step count] is updated; ``last`` receives the last step's diagnostics [dt,
     pressure iterations, pressure error, divergence iterations, divergence error, largest
     squared speed, status (0 ok, 1 a bad fluid particle, 2 a bad body), fluid particles
     kept out of solids]. Stops after the first bad step. Returns the number of steps taken."""
     xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, _, _ = bnd
     pos, angle, vel, omega = bodies[0], bodies[1], bodies[2], bodies[3]
     n = 0
-    while clock[0] < until - 1e-12:
+    while clock[0] < until - UNTIL_SLACK * clock[1]:
         t = clock[0]
         if pos.shape[0] > 0:
             place_kinematic(t, motion, pos0, pos, angle, vel, omega)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from sph_gym import FluidBlock, Scene, Simulation, Solver, Tank
+from sph_gym import Fluid, FluidBlock, Scene, Simulation, Solver, Tank
 from sph_gym.boundary import (
     boundary_volumes,
     sample_polyline,
@@ -950,6 +950,29 @@ def test_wave_and_vortex_full_resolution_corrected():
     _no_error(vortex)
     assert vortex.min_ratio >= VORTEX_KEEP_TOL, vortex.min_ratio
 
+
+def test_scaled_scene_runs_the_same_steps_bit_for_bit():
+    """Lengths scaled by s, times by sqrt(s) (gravity unchanged) and the viscosity by
+    s^1.5 give the same flow; with s a power of 4 every operation scales exactly, so the
+    positions over s are the same bits and the step counts the same: no absolute length
+    or time is hidden in the step. Run to 4000 steps at dt_max, where an absolute
+    tolerance on the summed time (1e-12 s) took an extra step at s = 256."""
+    def run(s):
+        r = s ** 0.5
+        scene = Scene(spacing=0.1 * s, tank=Tank(lo=(0.0, 0.0), hi=(1.0 * s, 1.0 * s)),
+                      blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0 * s, 0.5 * s))],
+                      fluid=Fluid(viscosity=0.01 * s * r),
+                      solver=Solver(dt_max=1e-3 * r), gravity_ramp=0.5 * r)
+        sim = Simulation(scene)
+        sim.advance(4.0 * r)
+        return sim.step_count, sim.x / s, sim.v / r
+
+    steps, x, v = run(1.0)
+    assert steps == 4000
+    for s in (1.0 / 256.0, 256.0):
+        steps_s, x_s, v_s = run(s)
+        assert steps_s == steps, (s, steps_s)
+        assert np.array_equal(x_s, x) and np.array_equal(v_s, v), s
 
 def test_get_state_set_state_continue_bit_identically():
     scene = Scene(spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
