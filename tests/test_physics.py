@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from sph_gym import Fluid, FluidBlock, Scene, Simulation, Solver, Tank
+from sph_gym import Box, Circle, Fluid, FluidBlock, Scene, Simulation, Solver, Tank
 from sph_gym.boundary import (
     boundary_volumes,
     sample_polyline,
@@ -25,6 +25,7 @@ from sph_gym.boundary import (
 )
 from sph_gym.kernels import kernel_grad, kernel_w
 from sph_gym.neighbors import Grid, bin_points, brute_force_neighbors, find_neighbors
+from sph_gym.rigid import Body, Oscillation
 from sph_gym.validation import (
     FULL,
     QUICK,
@@ -973,6 +974,40 @@ def test_scaled_scene_runs_the_same_steps_bit_for_bit():
         steps_s, x_s, v_s = run(s)
         assert steps_s == steps, (s, steps_s)
         assert np.array_equal(x_s, x) and np.array_equal(v_s, v), s
+
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_scaled_scene_with_bodies_runs_the_same_bits(method):
+    """The same scaling with bodies: a tilted box thrown in spinning, a heavy circle that
+    sinks onto the floor (contacts), a kinematic paddle, and the walls' friction (whose
+    viscosity follows the derived speed of sound): the same steps and bits at s = 1/256
+    and 256 as at 1."""
+    def run(s):
+        r = s ** 0.5
+        scene = Scene(
+            spacing=0.05 * s, tank=Tank(lo=(0.0, 0.0), hi=(2.0 * s, 1.5 * s)),
+            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(2.0 * s, 0.5 * s))],
+            fluid=Fluid(viscosity=0.01 * s * r, boundary_friction=0.05),
+            solver=Solver(method=method, dt_max=2e-3 * r), gravity_ramp=0.25 * r,
+            bodies=[Body(parts=[Box(center=(0.6 * s, 0.9 * s), size=(0.2 * s, 0.2 * s),
+                                    angle=0.3)], density=800.0, velocity=(0.5 * r, 0.0),
+                         angular_velocity=1.0 / r),
+                    Body(parts=[Circle(center=(1.4 * s, 0.45 * s), radius=0.1 * s)],
+                         density=2500.0),
+                    Body(parts=[Box(center=(1.8 * s, 0.6 * s), size=(0.1 * s, 0.4 * s))],
+                         kind="kinematic",
+                         motion=Oscillation(amplitude=(0.05 * s, 0.0), period=1.0 * r))])
+        sim = Simulation(scene)
+        sim.advance(1.0 * r)
+        return (sim.step_count, sim.x / s, sim.v / r, sim.body_pos / s, sim.body_vel / r,
+                sim.body_angle.copy())
+
+    base = run(1.0)
+    assert base[3][1, 1] < 0.11  # the circle (radius 0.1) came to the floor
+    for s in (1.0 / 256.0, 256.0):
+        out = run(s)
+        assert out[0] == base[0], (s, out[0], base[0])
+        for a, b in zip(out[1:], base[1:], strict=True):
+            assert np.array_equal(a, b), s
 
 def test_get_state_set_state_continue_bit_identically():
     scene = Scene(spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
