@@ -389,9 +389,12 @@ class Simulation:
         self.solver = SOLVER_CLASSES[s.solver.method](s.solver, n)
         self.time = 0.0
         self.step_count = 0
+        # the scene's speed of sound as it is now, for the whole run: derived from the
+        # motions the scene sets (Scene.start_speed), which an env may replace later
+        self.speed_of_sound = float(s.speed_of_sound)
         self.dt = float(s.solver.dt_max)  # the divergence solve of step 0 uses this
         if s.solver.method == "wcsph":
-            self.dt = min(self.dt, s.solver.cfl * dx / s.speed_of_sound)
+            self.dt = min(self.dt, s.solver.cfl * dx / self.speed_of_sound)
         self.last_info: StepInfo | None = None
         self.pressure_peak = 0.0  # Pa, see _time_step
         self._compiled = None  # the argument tuples of the compiled step, made at step 1
@@ -738,7 +741,7 @@ class Simulation:
         return StepContext(ff=self.ff, fb=self.fb, V=self.V, Vb=self.Vb, v=self.v, vb=self.vb,
                            rho_hat=self.rho_hat, alpha=self.alpha, n_neighbors=self.n_neighbors,
                            kappa_impulse=self.kappa_impulse, pressure=self.pressure,
-                           rho0=self.rho0, speed_of_sound=self.scene.speed_of_sound,
+                           rho0=self.rho0, speed_of_sound=self.speed_of_sound,
                            mirror=self.mirror, coupling=coupling,
                            grad_correction=self.grad_correction, corrected=self.corrected)
 
@@ -779,7 +782,7 @@ class Simulation:
     def _friction_nu(self) -> float:
         """Akinci's nu_i rho_i: sigma h c_s / 2 (eq. 12)."""
         s = self.scene
-        return 0.5 * s.fluid.boundary_friction * self.h * s.speed_of_sound
+        return 0.5 * s.fluid.boundary_friction * self.h * self.speed_of_sound
 
     def _non_pressure_forces(self) -> None:
         s = self.scene
@@ -800,7 +803,7 @@ class Simulation:
             vmax2 = max(vmax2, float(np.max(np.sum(self.vb * self.vb, axis=1))))
         vmax = math.sqrt(vmax2)
         if sv.method == "wcsph":
-            vmax += self.scene.speed_of_sound
+            vmax += self.speed_of_sound
         elif sv.pressure_cfl > 0.0 and len(self.pressure):
             # pressure wave speed: see Solver.pressure_cfl
             # a peak that decays slowly, so that dt does not follow pressure noise
@@ -885,7 +888,7 @@ class Simulation:
             solver = (np.zeros(0), np.zeros(0), np.zeros(0), sol._kappa, sol._res, np.zeros(0))
         nu = float(s.fluid.viscosity)
         nu_dt = self._diffusion_nu()
-        ts = (float(METHOD_CODES[sv.method]), float(s.speed_of_sound),
+        ts = (float(METHOD_CODES[sv.method]), self.speed_of_sound,
               float(sv.pressure_cfl), float(sv.cfl), float(s.spacing), nu_dt,
               VISCOUS_CFL * self.h * self.h / nu_dt if nu_dt > 0.0 else math.inf,
               float(sv.dt_min), float(sv.dt_max), PRESSURE_PEAK_DECAY, float(self.rho0))
@@ -901,7 +904,7 @@ class Simulation:
                   bool(sv.warm_start), float(sv.max_divergence_error),
                   float(sv.max_density_error), int(sv.min_iterations),
                   int(sv.max_iterations), float(sv.wcsph_exponent),
-                  float(s.speed_of_sound), float(self.contact_distance),
+                  self.speed_of_sound, float(self.contact_distance),
                   float(self.contact_reach), float(self.contact_radius), _grid_tuple(cg),
                   int(self.contact_iterations), float(CONTACT_BIAS), box,
                   np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64),

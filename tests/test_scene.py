@@ -110,6 +110,12 @@ def test_derived_speed_of_sound_follows_the_fastest_start():
                                 motion=Oscillation(amplitude=(0.5, 0.0), period=0.1))])
     assert paddle.start_speed == pytest.approx(2 * np.pi / 0.1 * 0.5)
     assert paddle.speed_of_sound == pytest.approx(10 * paddle.start_speed)
+    # a simulation keeps the value of its build, as its compiled step does, when a motion
+    # is replaced later (an env may do so between episodes)
+    sim = Simulation(paddle)
+    c_s = sim.speed_of_sound
+    paddle.bodies[0].motion = Oscillation(amplitude=(1.0, 0.0), period=0.1)
+    assert paddle.speed_of_sound > c_s and sim.speed_of_sound == c_s
     assert scene(blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.5))], gravity=(0.0, 0.0),
                  solver=Solver(speed_of_sound=7.0)).speed_of_sound == 7.0
     # the height is the fluid's extent along gravity, whichever way it points
