@@ -1009,6 +1009,35 @@ def test_scaled_scene_with_bodies_runs_the_same_bits(method):
         for a, b in zip(out[1:], base[1:], strict=True):
             assert np.array_equal(a, b), s
 
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_scaled_densities_run_the_same_bits(method):
+    """Every density (the fluid's rest density, the bodies' densities and masses) times k
+    is the same flow with pressures times k; with k a power of 2, the same bits: no
+    absolute density or pressure hides in a step (k = 1/1024 and 1024)."""
+    def run(k):
+        scene = Scene(
+            spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(2.0, 1.5)),
+            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(2.0, 0.5))],
+            fluid=Fluid(density=1000.0 * k, boundary_friction=0.05),
+            solver=Solver(method=method, dt_max=2e-3), gravity_ramp=0.25,
+            bodies=[Body(parts=[Box(center=(0.6, 0.9), size=(0.2, 0.2), angle=0.3)],
+                         density=800.0 * k, velocity=(0.5, 0.0), angular_velocity=1.0),
+                    Body(parts=[Circle(center=(1.4, 0.45), radius=0.1)],
+                         mass=2500.0 * k * math.pi * 0.01),
+                    Body(parts=[Box(center=(1.8, 0.6), size=(0.1, 0.4))], kind="kinematic",
+                         motion=Oscillation(amplitude=(0.05, 0.0), period=1.0))])
+        sim = Simulation(scene)
+        sim.advance(0.5)
+        return (sim.step_count, sim.x.copy(), sim.v.copy(), sim.body_pos.copy(),
+                sim.body_omega.copy(), sim.pressures / k)
+
+    base = run(1.0)
+    for k in (1.0 / 1024.0, 1024.0):
+        out = run(k)
+        assert out[0] == base[0], (k, out[0], base[0])
+        for a, b in zip(out[1:], base[1:], strict=True):
+            assert np.array_equal(a, b), k
+
 def test_get_state_set_state_continue_bit_identically():
     scene = Scene(spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
                   blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.4, 0.6))])
