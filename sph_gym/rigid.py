@@ -365,6 +365,12 @@ def _eff_inv_mass(b_a, rax, ray, b_b, rbx, rby, ex, ey, inv_mass, inv_inertia):
 # threw the body out at a short one (a circle's particle a whole contact distance past
 # a wall's surface, at a 0.6 ms step: 20 m/s). Box2D caps its push the same way.
 CONTACT_PUSH_SPEED = 1.0
+# contact_impulses sweeps until no impulse changed by more than this fraction of the
+# largest accumulated normal impulse in a sweep (or its ``iterations`` run out): a fixed 10
+# sweeps left a tilted box landing on a corner at 0.84 m/s with 0.12 m/s downwards, where
+# the converged solve leaves 0.21 m/s, and the answer depended on the contacts' order (the
+# mirrored scene's box differed by 0.076 m/s)
+CONTACT_TOLERANCE = 1e-6
 
 
 @njit(cache=True)
@@ -388,11 +394,15 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
     each sampled surface), so that the pair's angular momentum is conserved and friction
     acts at the surface, not half a contact distance inside either solid. Changes ``vel`` and
     ``omega`` of dynamic bodies (static and kinematic ones have inverse mass 0); returns
-    the accumulated normal impulse of each contact."""
+    the accumulated normal impulse of each contact. Sweeps until a sweep changes no
+    impulse by more than CONTACT_TOLERANCE times the largest normal impulse, at most
+    ``iterations`` times."""
     nc = point.shape[0]
     jn = np.zeros(nc)
     jt = np.zeros(nc)
     for _ in range(iterations):
+        change = 0.0
+        top = 0.0
         for c in range(nc):
             a = body_of[point[c]]  # -1 for static walls
             b = body_of[surface[c]]
@@ -412,6 +422,8 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
             target = min(bias * gap / dt, CONTACT_PUSH_SPEED) if gap > 0.0 else gap / dt
             jn[c] = max(old + (target - vn) / kn, 0.0)
             dj = jn[c] - old
+            change = max(change, abs(dj))
+            top = max(top, jn[c])
             _push(a, x, y, dj * nx, dj * ny, pos, vel, omega, inv_mass, inv_inertia)
             _push(b, x, y, -dj * nx, -dj * ny, pos, vel, omega, inv_mass, inv_inertia)
             # friction impulse, bounded by the normal one
@@ -430,6 +442,9 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
             old = jt[c]
             jt[c] = min(max(old - vt / kt, -mu * jn[c]), mu * jn[c])
             dj = jt[c] - old
+            change = max(change, abs(dj))
             _push(a, x, y, dj * tx, dj * ty, pos, vel, omega, inv_mass, inv_inertia)
             _push(b, x, y, -dj * tx, -dj * ty, pos, vel, omega, inv_mass, inv_inertia)
+        if change <= CONTACT_TOLERANCE * top:
+            break
     return jn

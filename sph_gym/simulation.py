@@ -104,11 +104,13 @@ SERIAL_BELOW = 500
 # tests/test_physics.py::test_viscous_time_step_is_stable); 0.05 grew a lattice mode in
 # a tank at rest within 20 steps. 80 % of the limit:
 VISCOUS_CFL = 0.03
-# sequential-impulse sweeps over the contacts of a step, for boundary particles one spacing
-# apart; solids sampled more finely have more contacts along a face and get proportionally
-# more sweeps (Simulation.contact_iterations: a box under a sliding box crept 3.8e-5 m on
-# the floor with 10 sweeps at half-spacing sampling, 0.0 with 16)
-CONTACT_ITERATIONS = 10
+# the most sequential-impulse sweeps over the contacts of a step, for boundary particles
+# one spacing apart (they stop once converged, rigid.CONTACT_TOLERANCE); solids sampled
+# more finely have more contacts along a face and get proportionally more (Simulation.
+# contact_iterations). A fixed 10 sweeps were not enough: a box under a sliding box crept
+# 3.8e-5 m on the floor with 10 at half-spacing sampling, 0.0 with 16; a tilted box
+# landing on a corner kept 0.12 m/s of its 0.84 against 0.21 converged
+CONTACT_ITERATIONS = 500
 CONTACT_BIAS = 0.2  # fraction of a contact's overlap removed per step
 # contacts are also made up to this fraction of the contact distance beyond it, as
 # speculative contacts that stop two solids closing the gap too far in one step (see

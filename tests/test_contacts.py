@@ -54,6 +54,39 @@ def test_a_box_rests_on_the_floor_at_the_contact_distance():
     assert abs(sim.body_omega[0]) < 1e-5
 
 
+def _corner_landing(side):
+    """A box tilted by 0.3 rad dropped in air onto its corner, ``side`` = +1 or -1 for the
+    scene mirrored in x (tank, box and a speck of fluid far away), 60 steps of 5 ms: it
+    lands at about 2 m/s and comes to rest. The box's (vx, vy, omega) after every step."""
+    box = Body(parts=[Box(center=(side * 0.4, 0.3), size=(W, H), angle=side * 0.3)],
+               density=600.0)
+    lo, hi = sorted((side * -1.0, side * -0.96))
+    scene = Scene(spacing=0.04, tank=Tank(lo=(-1.0, 0.0), hi=(1.0, 1.5)),
+                  blocks=[FluidBlock(lo=(lo, 0.0), hi=(hi, 0.04))], bodies=[box],
+                  solver=Solver(dt_max=5e-3))
+    sim = Simulation(scene)
+    motion = []
+    for _ in range(60):
+        sim.step()
+        motion.append((*sim.body_vel[0], sim.body_omega[0]))
+    return sim, np.array(motion)
+
+
+def test_a_landing_is_the_same_in_the_mirror():
+    """The contacts' impulses are solved to convergence, so the same landing mirrored gives
+    the mirrored motion at every step: the order of the contact points, which the mirror
+    reverses, does not matter. With a fixed 10 sweeps the two boxes' velocities differed
+    by up to 0.11 m/s and their spins by 1.5 rad/s after the impact."""
+    a, ma = _corner_landing(1.0)
+    b, mb = _corner_landing(-1.0)
+    impact = np.max(np.abs(ma[:, 1]))
+    assert impact > 1.9
+    assert a.body_pos[0, 1] < 0.06 and np.hypot(*a.body_vel[0]) < 1e-3  # landed, at rest
+    tol = 1e-5 * impact
+    assert np.max(np.abs(ma[:, 0] + mb[:, 0])) < tol
+    assert np.max(np.abs(ma[:, 1] - mb[:, 1])) < tol
+    assert np.max(np.abs(ma[:, 2] + mb[:, 2])) * W < tol
+
 def test_a_deep_overlap_is_pushed_out_at_a_bounded_speed():
     """A box pushed a whole contact distance into the floor (its particles that far past
     the floor's surface), stepped at 0.5 ms. Baumgarte's bias alone, 0.2 * 2 d0 / dt,
