@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import pytest
 
 TINY_SCENE = """\
@@ -35,3 +36,13 @@ def tiny(tmp_path):
     path = tmp_path / "tiny.toml"
     path.write_text(TINY_SCENE)
     return path
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    """One Numba thread for a module's tests (``pytest.mark.usefixtures("one_thread")``):
+    tiny scenes run fastest on one thread, and do not stall on a busy machine."""
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(n)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import sys
 import types
 
-import numba
 import numpy as np
 import pytest
 from PIL import Image
@@ -13,16 +12,8 @@ from PIL import Image
 from sph_gym.__main__ import bundled_scenes, main
 from sph_gym.simulation import Simulation, SimulationError
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny scenes run fastest on one thread (and do not stall on a busy machine)."""
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
-
-
+# tiny scenes run fastest on one thread (and do not stall on a busy machine)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def test_run_writes_frames_and_gif(tiny, tmp_path, capsys):

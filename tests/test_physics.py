@@ -975,28 +975,35 @@ def test_scaled_scene_runs_the_same_steps_bit_for_bit():
         assert steps_s == steps, (s, steps_s)
         assert np.array_equal(x_s, x) and np.array_equal(v_s, v), s
 
+def _scene_with_bodies(method: str, s: float = 1.0, k: float = 1.0) -> Scene:
+    """A 2 m x 1.5 m tank filled 0.5 m deep with a tilted box thrown in spinning, a heavy
+    circle that sinks onto the floor (contacts), a kinematic paddle and the walls'
+    friction (whose viscosity follows the derived speed of sound); lengths scaled by
+    ``s``, times by ``sqrt(s)``, the viscosity by ``s^1.5`` and every density and mass
+    by ``k``."""
+    r = s ** 0.5
+    return Scene(
+        spacing=0.05 * s, tank=Tank(lo=(0.0, 0.0), hi=(2.0 * s, 1.5 * s)),
+        blocks=[FluidBlock(lo=(0.0, 0.0), hi=(2.0 * s, 0.5 * s))],
+        fluid=Fluid(density=1000.0 * k, viscosity=0.01 * s * r, boundary_friction=0.05),
+        solver=Solver(method=method, dt_max=2e-3 * r), gravity_ramp=0.25 * r,
+        bodies=[Body(parts=[Box(center=(0.6 * s, 0.9 * s), size=(0.2 * s, 0.2 * s),
+                                angle=0.3)], density=800.0 * k, velocity=(0.5 * r, 0.0),
+                     angular_velocity=1.0 / r),
+                Body(parts=[Circle(center=(1.4 * s, 0.45 * s), radius=0.1 * s)],
+                     mass=2500.0 * k * math.pi * (0.1 * s) ** 2),
+                Body(parts=[Box(center=(1.8 * s, 0.6 * s), size=(0.1 * s, 0.4 * s))],
+                     kind="kinematic",
+                     motion=Oscillation(amplitude=(0.05 * s, 0.0), period=1.0 * r))])
+
+
 @pytest.mark.parametrize("method", ["dfsph", "wcsph"])
 def test_scaled_scene_with_bodies_runs_the_same_bits(method):
-    """The same scaling with bodies: a tilted box thrown in spinning, a heavy circle that
-    sinks onto the floor (contacts), a kinematic paddle, and the walls' friction (whose
-    viscosity follows the derived speed of sound): the same steps and bits at s = 1/256
-    and 256 as at 1."""
+    """The same scaling with bodies (:func:`_scene_with_bodies`): the same steps and bits
+    at s = 1/256 and 256 as at 1."""
     def run(s):
         r = s ** 0.5
-        scene = Scene(
-            spacing=0.05 * s, tank=Tank(lo=(0.0, 0.0), hi=(2.0 * s, 1.5 * s)),
-            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(2.0 * s, 0.5 * s))],
-            fluid=Fluid(viscosity=0.01 * s * r, boundary_friction=0.05),
-            solver=Solver(method=method, dt_max=2e-3 * r), gravity_ramp=0.25 * r,
-            bodies=[Body(parts=[Box(center=(0.6 * s, 0.9 * s), size=(0.2 * s, 0.2 * s),
-                                    angle=0.3)], density=800.0, velocity=(0.5 * r, 0.0),
-                         angular_velocity=1.0 / r),
-                    Body(parts=[Circle(center=(1.4 * s, 0.45 * s), radius=0.1 * s)],
-                         density=2500.0),
-                    Body(parts=[Box(center=(1.8 * s, 0.6 * s), size=(0.1 * s, 0.4 * s))],
-                         kind="kinematic",
-                         motion=Oscillation(amplitude=(0.05 * s, 0.0), period=1.0 * r))])
-        sim = Simulation(scene)
+        sim = Simulation(_scene_with_bodies(method, s=s))
         sim.advance(1.0 * r)
         return (sim.step_count, sim.x / s, sim.v / r, sim.body_pos / s, sim.body_vel / r,
                 sim.body_angle.copy())
@@ -1009,24 +1016,14 @@ def test_scaled_scene_with_bodies_runs_the_same_bits(method):
         for a, b in zip(out[1:], base[1:], strict=True):
             assert np.array_equal(a, b), s
 
+
 @pytest.mark.parametrize("method", ["dfsph", "wcsph"])
 def test_scaled_densities_run_the_same_bits(method):
     """Every density (the fluid's rest density, the bodies' densities and masses) times k
     is the same flow with pressures times k; with k a power of 2, the same bits: no
     absolute density or pressure hides in a step (k = 1/1024 and 1024)."""
     def run(k):
-        scene = Scene(
-            spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(2.0, 1.5)),
-            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(2.0, 0.5))],
-            fluid=Fluid(density=1000.0 * k, boundary_friction=0.05),
-            solver=Solver(method=method, dt_max=2e-3), gravity_ramp=0.25,
-            bodies=[Body(parts=[Box(center=(0.6, 0.9), size=(0.2, 0.2), angle=0.3)],
-                         density=800.0 * k, velocity=(0.5, 0.0), angular_velocity=1.0),
-                    Body(parts=[Circle(center=(1.4, 0.45), radius=0.1)],
-                         mass=2500.0 * k * math.pi * 0.01),
-                    Body(parts=[Box(center=(1.8, 0.6), size=(0.1, 0.4))], kind="kinematic",
-                         motion=Oscillation(amplitude=(0.05, 0.0), period=1.0))])
-        sim = Simulation(scene)
+        sim = Simulation(_scene_with_bodies(method, k=k))
         sim.advance(0.5)
         return (sim.step_count, sim.x.copy(), sim.v.copy(), sim.body_pos.copy(),
                 sim.body_omega.copy(), sim.pressures / k)
@@ -1037,6 +1034,7 @@ def test_scaled_densities_run_the_same_bits(method):
         assert out[0] == base[0], (k, out[0], base[0])
         for a, b in zip(out[1:], base[1:], strict=True):
             assert np.array_equal(a, b), k
+
 
 def test_get_state_set_state_continue_bit_identically():
     scene = Scene(spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),

@@ -9,7 +9,6 @@ import json
 import re
 from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
 
@@ -37,13 +36,8 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "scene-format.md"
 BUNDLED = sorted(p.stem for p in SCENES_DIR.glob("*.toml"))
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny scenes run fastest on one thread (and do not stall on a busy machine)."""
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
+# tiny scenes run fastest on one thread (and do not stall on a busy machine)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def small() -> dict:

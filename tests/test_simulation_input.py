@@ -3,7 +3,6 @@ naming the argument, before simulation time is spent; and the video's pace."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 from PIL import Image
@@ -14,13 +13,8 @@ from sph_gym.rigid import Body
 from sph_gym.simulation import Simulation
 from sph_gym.validation import main as validate_main
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
+# tiny scenes run fastest on one thread (and do not stall on a busy machine)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")
