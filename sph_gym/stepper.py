@@ -241,7 +241,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     if method == METHOD_DFSPH and divergence_solver:
         div_it, div_err = dfsph_solve(
             1, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, v,
-            vb, rho_hat, alpha, n_nb, dt_prev, eta_div, min_it, max_it, K_div, kappa_impulse,
+            vb, rho_hat, alpha, dt_prev, eta_div, min_it, max_it, K_div, kappa_impulse,
             rate, kappa, res, pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass,
             inv_inertia, J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step,
             Lc, corrected)
@@ -260,7 +260,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     if method == METHOD_DFSPH:
         p_it, p_err = dfsph_solve(
             0, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, v,
-            vb, rho_hat, alpha, n_nb, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa,
+            vb, rho_hat, alpha, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa,
             res, pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia,
             J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected)
     else:

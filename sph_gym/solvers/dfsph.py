@@ -41,9 +41,17 @@ from ..coupling import push_bodies
 from ..fluid import apply_pressure, density_rate
 from ..jit import kernel
 
-# a 2D particle with a full neighbourhood has about 13 neighbours at h = 2 dx; fewer than
-# this many means a free surface (SPlisHSPlasH uses the same kind of cut)
-MIN_NEIGHBORS_DIVERGENCE = 7
+# The divergence-free solve leaves out particles at a thin free surface (a sheet, a splash),
+# whose velocity divergence it would otherwise hold at zero and so stick them together. How
+# much of a particle's error it counts goes from 0 to 1 as its kernel-sum density rho_hat
+# (fluid and boundary) goes from DIVERGENCE_SURFACE[0] to DIVERGENCE_SURFACE[1]. On the
+# lattice the fluid starts on (h = 2 dx), a one-particle sheet has rho_hat 0.682, the top
+# row of a block 0.841, the inside 1.0009; a settled surface's top layer 0.84 to 0.92. This
+# replaced a cut at 7 neighbours (SPlisHSPlasH's kind), which was not a continuous function
+# of the positions: on a lattice, pairs lie exactly at the support radius, and rounding
+# decided whether the top row of a block was in the solve (a scene shifted by 3 m moved
+# differently by 1e-2 m/s after one step).
+DIVERGENCE_SURFACE = (0.7, 0.8)
 WARM_START = (1.0, 0.5)  # fraction of last step's K applied first, per mode
 # a solve whose mean error grows this many times above the one it started from (or that ends
 # above it) has its iterations taken back and starts again at half the Jacobi weight, at
@@ -53,7 +61,7 @@ MAX_RESTARTS = 3
 
 
 @kernel()
-def _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res):
+def _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res):
     """Predicted compression per particle (``res``) and the stiffness increment
     (``kappa``), ``weight`` times the one that would remove particle i's error alone.
     mode 0: constant density; mode 1: divergence-free."""
@@ -61,7 +69,9 @@ def _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res):
         if mode == 0:
             e = rho_hat[i] + dt * rate[i] - 1.0
         else:
-            e = dt * rate[i] if n_nb[i] >= MIN_NEIGHBORS_DIVERGENCE else 0.0
+            s = (rho_hat[i] - DIVERGENCE_SURFACE[0]) / (DIVERGENCE_SURFACE[1]
+                                                       - DIVERGENCE_SURFACE[0])
+            e = dt * rate[i] * min(max(s, 0.0), 1.0)
         if e < 0.0:
             e = 0.0
         kappa[i] = weight * e * alpha[i] / (dt * dt if mode == 0 else dt)
@@ -96,7 +106,7 @@ def _serial_mean(a):
 
 @kernel(parallel=False)
 def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror,
-          v, vb, rho_hat, alpha, n_nb, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa, res,
+          v, vb, rho_hat, alpha, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa, res,
           pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia, J, L,
           dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected):
     """One DFSPH solve (mode 0 constant density, 1 divergence-free), warm-started from
@@ -127,7 +137,7 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     # warm start where the fluid is predicted to be compressed
     density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc, corrected,
                  rate)
-    _residual(rate, rho_hat, alpha, n_nb, dt, mode, weight, kappa, res)
+    _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res)
     frac = WARM_START[mode] if warm else 0.0
     for i in range(n):
         kappa[i] = frac * K[i] if res[i] > 0.0 else 0.0
@@ -145,7 +155,7 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     while True:
         density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
                      corrected, rate)
-        _residual(rate, rho_hat, alpha, n_nb, dt, mode, w, kappa, res)
+        _residual(rate, rho_hat, alpha, dt, mode, w, kappa, res)
         err = _serial_mean(res)
         if it == 0:
             err0 = err
@@ -201,7 +211,7 @@ class DFSPH:
         ff, fb, c = ctx.ff, ctx.fb, ctx.coupling
         it, err = solve(mode, s.warm_start, float(s.jacobi_weight), ff.start, ff.idx, ff.gw,
                         fb.start, fb.idx, fb.gw, ctx.V, ctx.Vb, ctx.mirror,
-                        ctx.v, ctx.vb, ctx.rho_hat, ctx.alpha, ctx.n_neighbors, dt, eta,
+                        ctx.v, ctx.vb, ctx.rho_hat, ctx.alpha, dt, eta,
                         s.min_iterations, s.max_iterations, K, ctx.kappa_impulse, self._rate,
                         self._kappa, self._res, c.pair_i, c.pair_s, c.mass, c.body_of, c.xb,
                         c.pos, c.vel, c.omega, c.inv_mass, c.inv_inertia, c.J, c.L,
