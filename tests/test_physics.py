@@ -1051,79 +1051,93 @@ def test_scaled_densities_run_the_same_bits(method):
             assert np.array_equal(a, b), k
 
 
-def _turned(p, quarter_turns: int, shift=(0.0, 0.0)):
-    """Point (or vector, with no shift) ``p`` turned by quarter_turns x 90 degrees, then
-    shifted."""
+def _turned(p, quarter_turns: int, shift=(0.0, 0.0), mirror: bool = False):
+    """Point (or vector, with no shift) ``p`` mirrored in x if ``mirror``, turned by
+    quarter_turns x 90 degrees, then shifted."""
     x, y = p
+    if mirror:
+        x = -x
     for _ in range(quarter_turns):
         x, y = -y, x
     return (x + shift[0], y + shift[1])
 
 
-def _moved_scene(method: str, shift=(0.0, 0.0), quarter_turns: int = 0) -> Scene:
+def _turned_back(p, quarter_turns: int, mirror: bool):
+    """The inverse of :func:`_turned` for a vector (no shift)."""
+    x, y = _turned(p, (4 - quarter_turns) % 4)
+    return (-x, y) if mirror else (x, y)
+
+
+def _moved_scene(method: str, shift=(0.0, 0.0), quarter_turns: int = 0,
+                 mirror: bool = False) -> Scene:
     """The tank of :func:`_scene_with_bodies` (a box thrown in spinning, a heavy square
-    sinking, a kinematic paddle pushing the surface), turned by quarter_turns x 90
-    degrees about the origin, gravity with it, and then shifted. Every solid is square
-    or a rectangle, so that its sampling turns with it (a circle's particles start at a
-    fixed angle)."""
+    sinking, a kinematic paddle pushing the surface), mirrored in x if ``mirror``, turned
+    by quarter_turns x 90 degrees about the origin, gravity with it, and then shifted.
+    Every solid is square or a rectangle, so that its sampling turns with it (a circle's
+    particles start at a fixed angle)."""
     def at(p):
-        return _turned(p, quarter_turns, shift)
+        return _turned(p, quarter_turns, shift, mirror)
+
+    def vec(u):
+        return _turned(u, quarter_turns, mirror=mirror)
 
     def span(lo, hi):
         a, b = np.array(at(lo)), np.array(at(hi))
         return tuple(np.minimum(a, b)), tuple(np.maximum(a, b))
 
     turn = quarter_turns * math.pi / 2.0
+    sense = -1.0 if mirror else 1.0
     paddle = (0.1, 0.4) if quarter_turns % 2 == 0 else (0.4, 0.1)
     lo, hi = span((0.0, 0.0), (2.0, 1.5))
     return Scene(
         spacing=0.05, tank=Tank(lo=lo, hi=hi), blocks=[FluidBlock(*span((0.0, 0.0), (2.0, 0.5)))],
-        gravity=_turned((0.0, -9.81), quarter_turns),
+        gravity=vec((0.0, -9.81)),
         fluid=Fluid(viscosity=0.01, boundary_friction=0.05),
         solver=Solver(method=method, dt_max=2e-3), gravity_ramp=0.25,
-        bodies=[Body(parts=[Box(center=at((0.6, 0.9)), size=(0.2, 0.2), angle=0.3 + turn)],
-                     density=800.0, velocity=_turned((0.5, 0.0), quarter_turns),
-                     angular_velocity=1.0),
+        bodies=[Body(parts=[Box(center=at((0.6, 0.9)), size=(0.2, 0.2),
+                                angle=sense * 0.3 + turn)],
+                     density=800.0, velocity=vec((0.5, 0.0)), angular_velocity=sense * 1.0),
                 Body(parts=[Box(center=at((1.4, 0.45)), size=(0.16, 0.16), angle=turn)],
                      density=2500.0),
                 Body(parts=[Box(center=at((1.8, 0.6)), size=paddle)], kind="kinematic",
-                     motion=Oscillation(amplitude=_turned((0.05, 0.0), quarter_turns),
-                                        period=1.0))])
+                     motion=Oscillation(amplitude=vec((0.05, 0.0)), period=1.0))])
 
 
 @pytest.mark.parametrize("method", ["dfsph", "wcsph"])
 def test_a_moved_or_turned_scene_moves_the_same(method):
-    """The same scene shifted by (3, 5) m, or turned by 90 or 180 degrees (gravity
-    too), is the same flow: after 40 steps (0.08 s) every fluid particle's velocity,
-    turned back, agrees with its counterpart's to 1e-9 m/s, and the bodies' too. The
-    shift and the turns change only the last bits of the positions, so this asks that a
-    step be a continuous function of them. It was not: the divergence solve left out
-    particles by their neighbour count, and on the starting lattice pairs lie exactly at
-    the support radius, so rounding decided whether the block's top row was in the solve;
-    the shifted scene moved differently by 1e-2 m/s after one step. (The warm start,
-    applied only where a particle is predicted compressed, is such a switch as well; it
-    parts the runs later, at about step 120 here.)"""
-    def run(shift, turns):
-        sim = Simulation(_moved_scene(method, shift, turns))
+    """The same scene shifted by (3, 5) m, turned by 90 or 180 degrees (gravity too), or
+    mirrored, is the same flow: after 40 steps (0.08 s) every fluid particle's velocity,
+    mapped back, agrees with its counterpart's to 1e-9 m/s, and the bodies' too. These
+    change only the last bits of the positions (and the order of the neighbours), so this
+    asks that a step be a continuous function of them. It was not: the divergence solve
+    left out particles by their neighbour count, and on the starting lattice pairs lie
+    exactly at the support radius, so rounding decided whether the block's top row was in
+    the solve; the shifted scene moved differently by 1e-2 m/s after one step. (The warm
+    start, applied only where a particle is predicted compressed, is such a switch as
+    well; it parts the runs later, at about step 120 to 170 here.)"""
+    def run(shift, turns, mirror):
+        sim = Simulation(_moved_scene(method, shift, turns, mirror))
         start = sim.x.copy()
         for _ in range(40):
             sim.step()
-        back = 4 - turns
-        x0 = np.array([_turned(p, back) for p in start - np.array(shift)])
-        v = np.array([_turned(u, back) for u in sim.v])
-        bv = np.array([_turned(u, back) for u in sim.body_vel])
+        x0 = np.array([_turned_back(p, turns, mirror) for p in start - np.array(shift)])
+        v = np.array([_turned_back(u, turns, mirror) for u in sim.v])
+        bv = np.array([_turned_back(u, turns, mirror) for u in sim.body_vel])
+        omega = sim.body_omega * (-1.0 if mirror else 1.0)
         order = np.lexsort((np.round(x0[:, 0], 6), np.round(x0[:, 1], 6)))
-        return x0[order], v[order], bv, sim.body_omega.copy(), sim.step_count
+        return x0[order], v[order], bv, omega, sim.step_count
 
-    x0, v, bv, om, steps = run((0.0, 0.0), 0)
+    x0, v, bv, om, steps = run((0.0, 0.0), 0, False)
     assert np.abs(v).max() > 0.1  # the paddle and the bodies move the fluid
-    for shift, turns in (((3.0, 5.0), 0), ((0.0, 0.0), 1), ((0.0, 0.0), 2)):
-        x1, v1, bv1, om1, steps1 = run(shift, turns)
-        assert steps1 == steps
-        assert np.abs(x1 - x0).max() < 1e-9  # the same lattice sites, matched
-        assert np.abs(v1 - v).max() < 1e-9, (shift, turns, np.abs(v1 - v).max())
-        assert np.abs(bv1 - bv).max() < 1e-9, (shift, turns)
-        assert np.abs(om1 - om).max() < 1e-9, (shift, turns)
+    for shift, turns, mirror in (((3.0, 5.0), 0, False), ((0.0, 0.0), 1, False),
+                                 ((0.0, 0.0), 2, False), ((0.0, 0.0), 0, True)):
+        case = (shift, turns, mirror)
+        x1, v1, bv1, om1, steps1 = run(shift, turns, mirror)
+        assert steps1 == steps, case
+        assert np.abs(x1 - x0).max() < 1e-9, case  # the same lattice sites, matched
+        assert np.abs(v1 - v).max() < 1e-9, (case, np.abs(v1 - v).max())
+        assert np.abs(bv1 - bv).max() < 1e-9, case
+        assert np.abs(om1 - om).max() < 1e-9, case
 
 
 def test_get_state_set_state_continue_bit_identically():
