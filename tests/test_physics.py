@@ -462,8 +462,10 @@ def test_hydrostatic_dfsph_deep_column_at_rest_default_steps_corrected():
         "density instead of counting its neighbours, the worst pressure row of the "
         "recommended settings at the full resolution with the symmetric push is 5.06 % on "
         "the last step (5.13 % averaged over the last 20 % of the run), against 2.98 % "
-        "(3.18 %) before; with the corrected push 2.04 % (2.14 %). Not looked into yet "
-        "(docs/validation.md, 'A step continuous in the positions')"))),
+        "(3.18 %) before, in runs of 5 and 7 s too; with the corrected push 2.04 % "
+        "(2.14 %). What grew is the rows' even-odd pattern, which exerts no force and "
+        "which the solve never sees (docs/validation.md, 'A step continuous in the "
+        "positions')"))),
 ])
 def test_hydrostatic_dfsph_recommended_settings(resolution, gradient):
     """The "akinci" wall with its solver settings meets every hydrostatic figure at both
