@@ -32,7 +32,10 @@ def density_and_factor(ff_start, ff_w, ff_gw, fb_start, fb_idx, fb_w, fb_gw, V, 
                        rho_hat, alpha, n_neighbors):
     """rho_hat_i = V sum_j W_ij + sum_k Vb_k W_ik (Akinci 2012, eq. 6), and the DFSPH
     factor alpha_i = 1 / (|sum_j V gradW_ij + sum_k Vb_k gradW_ik|^2 + sum_j |V gradW_ij|^2)
-    (Bender & Koschier 2017, eq. 8, in volume form, boundary terms included)."""
+    (Bender & Koschier 2017, eq. 8, in volume form, boundary terms included), and each
+    particle's count of fluid and boundary neighbours, ``n_neighbors`` (a diagnostic: no
+    solve uses it since the divergence solve weighs particles by rho_hat,
+    sph_gym.solvers.dfsph.DIVERGENCE_SURFACE)."""
     n = rho_hat.shape[0]
     for i in prange(n):
         d = 0.0
