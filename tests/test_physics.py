@@ -605,7 +605,8 @@ def drop():
 
 def test_elliptical_drop_stretches(drop):
     """The drop released with (-A0 x, A0 y) stretches to about twice its radius; its
-    semi-major axis b follows the exact one within 5 % (measured: 2.7 %)."""
+    semi-major axis b follows the exact one within 5 % (measured: 2.8 %; 2.7 % before the
+    divergence solve's continuous surface weight)."""
     assert len(drop.time) == 41
     assert drop.b[-1] / drop.radius > 1.8, drop.b[-1]
     assert drop.b_error < 0.05, drop.b_error
@@ -614,7 +615,7 @@ def test_elliptical_drop_stretches(drop):
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): the kernel sum of the fluid's lattice grows under a strain that keeps "
     "the area (1.035 at A0 t = 0.32, 1.33 at 0.76), and DFSPH widens the drop to hold it "
-    "at 1: a 39 % off, the area 1.35 times the circle's; see docs/validation.md, "
+    "at 1: a 38 % off, the area 1.34 times the circle's; see docs/validation.md, "
     "\"Elliptical drop\""))
 def test_elliptical_drop_keeps_its_shape(drop):
     """Both semi-axes within 5 % of the exact ellipse over the classic run (A0 t = 0.76)."""
@@ -760,7 +761,7 @@ def test_bessel_k1_is_the_modified_bessel_function():
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): the symmetric pressure push makes the particle arrangement resist "
     "shear like an elastic solid, so the turning circle moves the fluid too far out and too "
-    "early (largest error 0.40 of U0; 0.17 with the corrected push); see "
+    "early (largest error 0.38 of U0; 0.17 with the corrected push); see "
     "docs/validation.md, \"Oscillating cylinder\""))
 def test_oscillating_cylinder_drags_a_stokes_layer():
     """A circle turning to and fro in water, with a no-slip wall: the first harmonic of the
