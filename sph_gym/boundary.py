@@ -143,12 +143,41 @@ def tank_links(n: int, closed_top: bool = True):
     return contour_links(n, closed=closed_top, reverse=True)
 
 
-def boundary_volumes(points: np.ndarray, h: float) -> np.ndarray:
-    """Akinci volumes V_k = 1 / sum_l W_kl of one solid's particles (its own only)."""
+def periodic_tank_particles(lo, hi, spacing: float, offset: float, closed_top: bool = True):
+    """Walls of a tank without side walls, periodic in x with period ``hi[0] - lo[0]``: the
+    floor ``offset`` below ``lo[1]`` and, if ``closed_top``, the lid ``offset`` above
+    ``hi[1]``, each sampled every ``period / n`` (at most ``spacing``; ``n`` particles at
+    ``lo[0] + (k + 1/2) period / n``, so that the row continues across the period's ends).
+    Returns the particles and their contour links ``(next, prev)`` (local indices): each
+    wall is a closed contour through the period's ends, with the solid on its left (the
+    floor runs in -x, the lid in +x)."""
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    period = float(hi[0] - lo[0])
+    n = max(int(math.ceil(period / spacing - 1e-9)), 1)
+    xs = lo[0] + (np.arange(n) + 0.5) * (period / n)
+    floor = np.stack([xs[::-1], np.full(n, lo[1] - offset)], axis=1)
+    parts = [floor]
+    links = [contour_links(n, closed=True)]
+    if closed_top:
+        parts.append(np.stack([xs, np.full(n, hi[1] + offset)], axis=1))
+        nxt, prv = contour_links(n, closed=True)
+        links.append((nxt + n, prv + n))
+    nxt = np.concatenate([a for a, _ in links])
+    prv = np.concatenate([b for _, b in links])
+    return np.concatenate(parts), (nxt, prv)
+
+
+def boundary_volumes(points: np.ndarray, h: float, period: float = 0.0,
+                     period_lo: float = 0.0) -> np.ndarray:
+    """Akinci volumes V_k = 1 / sum_l W_kl of one solid's particles (its own only);
+    ``period`` > 0: the solid is periodic in x over ``period_lo .. period_lo + period``."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     lo = points.min(axis=0) - h
     hi = points.max(axis=0) + h
-    grid = Grid.covering(lo, hi, h)
+    if period > 0.0:
+        lo[0] = period_lo
+    grid = Grid.covering(lo, hi, h, period=period)
     nb = find_neighbors(points, points, grid, h)
     sums = np.add.reduceat(nb.w, nb.start[:-1]) if len(nb.w) else np.zeros(len(points))
     return 1.0 / sums

@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from .fluid import wall_viscous_force
 from .jit import kernel
-from .neighbors import block_of, counting_sort, sorted_points
+from .neighbors import block_of, block_run, counting_sort, separation, sorted_points
 from .rigid import CORNER_SIN, DYNAMIC, _direction
 
 
@@ -76,7 +76,8 @@ def _wall_viscosity_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, Vb, mass, wa
             k = fb_idx[s]
             if k < first:
                 continue
-            fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris)
+            fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris,
+                                        0.0)  # bodies: not in periodic tanks
             out[k, 0] -= mass * fx
             out[k, 1] -= mass * fy
 
@@ -294,14 +295,14 @@ KEEP_OUT_PASSES = 3  # corrections per particle and step (a concave corner takes
 
 
 @njit(cache=True, inline="always")
-def _segment_push(px, py, a, b, xb, target, lim):
+def _segment_push(px, py, a, b, xb, target, lim, period):
     """Push (> 0, along the outward normal n) that takes point p to ``target`` in front of
     the sampled segment a -> b, if p lies over the segment between ``lim`` behind it and
-    ``target`` in front; else 0."""
-    ex, ey, length = _direction(xb, a, b)
+    ``target`` in front; else 0. ``period`` > 0: periodic in x."""
+    ex, ey, length = _direction(xb, a, b, period)
     if length == 0.0:
         return 0.0, 0.0, 0.0
-    rx = px - xb[a, 0]
+    rx = separation(px, xb[a, 0], period)
     ry = py - xb[a, 1]
     along = rx * ex + ry * ey
     if along < 0.0 or along > length:
@@ -313,7 +314,7 @@ def _segment_push(px, py, a, b, xb, target, lim):
 
 
 @njit(cache=True, inline="always")
-def _feature_push(px, py, k, xb, nxt, prv, target, lim):
+def _feature_push(px, py, k, xb, nxt, prv, target, lim, period):
     """The smallest push out of the surface features at boundary particle k: the segments
     k -> next and prev -> k, and, at a convex corner, the corner itself, whose true
     outline is the meeting of the two segments' offset lines (points in the wedge beyond
@@ -323,18 +324,18 @@ def _feature_push(px, py, k, xb, nxt, prv, target, lim):
     j = nxt[k]
     i = prv[k]
     if j >= 0:
-        push, nx, ny = _segment_push(px, py, k, j, xb, target, lim)
+        push, nx, ny = _segment_push(px, py, k, j, xb, target, lim, period)
         if push > 0.0:
             best, bx, by = push, nx, ny
     if i >= 0:
-        push, nx, ny = _segment_push(px, py, i, k, xb, target, lim)
+        push, nx, ny = _segment_push(px, py, i, k, xb, target, lim, period)
         if push > 0.0 and (best == 0.0 or push < best):
             best, bx, by = push, nx, ny
     if i >= 0 and j >= 0:
-        ix, iy, li = _direction(xb, i, k)
-        ox, oy, lo = _direction(xb, k, j)
+        ix, iy, li = _direction(xb, i, k, period)
+        ox, oy, lo = _direction(xb, k, j, period)
         if li > 0.0 and lo > 0.0 and ix * oy - iy * ox > CORNER_SIN:
-            rx = px - xb[k, 0]
+            rx = separation(px, xb[k, 0], period)
             ry = py - xb[k, 1]
             if rx * ix + ry * iy > 0.0 and rx * ox + ry * oy < 0.0:
                 d_in = rx * iy - ry * ix
@@ -350,29 +351,31 @@ def _feature_push(px, py, k, xb, nxt, prv, target, lim):
 
 
 @njit(cache=True, inline="always")
-def _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max,
-                   xb, nxt, prv, target, lim):
+def _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, period,
+                   r2max, xb, nxt, prv, target, lim):
     """:func:`_feature_push` over the boundary particles within sqrt(r2max) of p: the
     smallest push and the particle whose feature gives it (-1 if none)."""
-    gy0, gy1, c0, c1 = block_of(px, py, lox, loy, inv_cell, nx, ny)
+    gy0, gy1, c0, c1, cw = block_of(px, py, lox, loy, inv_cell, nx, ny, period)
     best, bx, by, bk = 0.0, 0.0, 0.0, -1
     for gy in range(gy0, gy1):
         row = gy * nx
-        for s in range(cell_start[row + c0], cell_start[row + c1]):
-            dx = px - sorted_xb[s, 0]
-            dy = py - sorted_xb[s, 1]
-            if dx * dx + dy * dy >= r2max:
-                continue
-            k = order[s]
-            push, ux, uy = _feature_push(px, py, k, xb, nxt, prv, target, lim)
-            if push > 0.0 and (bk < 0 or push < best):
-                best, bx, by, bk = push, ux, uy, k
+        for part in range(2):
+            first, end = block_run(cell_start, row, c0, c1, cw, part)
+            for s in range(first, end):
+                dx = separation(px, sorted_xb[s, 0], period)
+                dy = py - sorted_xb[s, 1]
+                if dx * dx + dy * dy >= r2max:
+                    continue
+                k = order[s]
+                push, ux, uy = _feature_push(px, py, k, xb, nxt, prv, target, lim, period)
+                if push > 0.0 and (bk < 0 or push < best):
+                    best, bx, by, bk = push, ux, uy, k
     return best, bx, by, bk
 
 
 @kernel()
-def _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max, xb,
-                 nxt, prv, target, lim, flag):
+def _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, period, r2max,
+                 xb, nxt, prv, target, lim, flag):
     """flag[i] = 1 where fluid particle i needs a correction (see keep_fluid_out). Most
     particles have no solid particle in their 3 x 3 cells: they are told apart first, by
     the cells' counts alone (the full search costs four times as much even when it finds
@@ -380,17 +383,19 @@ def _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2
     for i in prange(x.shape[0]):
         px = x[i, 0]
         py = x[i, 1]
-        gy0, gy1, c0, c1 = block_of(px, py, lox, loy, inv_cell, nx, ny)
+        gy0, gy1, c0, c1, cw = block_of(px, py, lox, loy, inv_cell, nx, ny, period)
         empty = True
         for gy in range(gy0, gy1):
             row = gy * nx
-            if cell_start[row + c1] > cell_start[row + c0]:
-                empty = False
+            for part in range(2):
+                first, end = block_run(cell_start, row, c0, c1, cw, part)
+                if end > first:
+                    empty = False
         if empty:
             flag[i] = 0
             continue
         _, _, _, k = _smallest_push(px, py, sorted_xb, order, cell_start, lox, loy, inv_cell,
-                                    nx, ny, r2max, xb, nxt, prv, target, lim)
+                                    nx, ny, period, r2max, xb, nxt, prv, target, lim)
         flag[i] = 1 if k >= 0 else 0
 
 
@@ -410,13 +415,13 @@ def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
     n = x.shape[0]
     if n == 0 or xb.shape[0] == 0:
         return 0, False
-    lox, loy, inv_cell, nx, ny = grid
+    lox, loy, inv_cell, nx, ny, period = grid
     cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny)
     sorted_xb = sorted_points(xb, order)
     r2max = radius * radius
     flag = np.empty(n, dtype=np.int8)
-    _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, r2max, xb, nxt,
-                 prv, target, lim, flag)
+    _flag_inside(x, sorted_xb, order, cell_start, lox, loy, inv_cell, nx, ny, period, r2max, xb,
+                 nxt, prv, target, lim, flag)
     count = 0
     pushed_body = False
     for i in range(n):
@@ -425,8 +430,8 @@ def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
         count += 1
         for _ in range(KEEP_OUT_PASSES):
             push, ux, uy, k = _smallest_push(x[i, 0], x[i, 1], sorted_xb, order, cell_start,
-                                             lox, loy, inv_cell, nx, ny, r2max, xb, nxt, prv,
-                                             target, lim)
+                                             lox, loy, inv_cell, nx, ny, period, r2max, xb,
+                                             nxt, prv, target, lim)
             if k < 0:
                 break
             x[i, 0] += push * ux

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from .jit import kernel
+from .neighbors import separation
 
 
 @kernel()
@@ -157,7 +158,7 @@ CORRECTION_DEVIATION = (0.2, 0.4)
 
 
 @kernel()
-def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
+def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L, period):
     """The kernel gradient correction of each fluid particle (Bonet & Lok 1999), stored as
     (L_xx, L_xy, L_yy) in ``L[:, :3]`` (``L[:, 3:]`` is :func:`apply_pressure`'s scratch).
     L_i is the inverse of the moment matrix M_i = - sum_j V x_ij (x) gradW_ij, so that
@@ -167,7 +168,8 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
     solid (docs/validation.md, "Standing waves: the cause"). L_i is the identity for
     particles with boundary neighbours (the wall models are calibrated with the plain
     gradient) and is blended to it at the free surface (CORRECTION_DENSITY) and where the
-    neighbourhood is far from isotropic (CORRECTION_DEVIATION)."""
+    neighbourhood is far from isotropic (CORRECTION_DEVIATION). ``period`` > 0: periodic
+    in x."""
     lo, hi = CORRECTION_DENSITY
     dev_full, dev_none = CORRECTION_DEVIATION
     for i in prange(L.shape[0]):
@@ -186,7 +188,7 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
         myy = 0.0
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
-            rx = V * (x[i, 0] - x[j, 0])
+            rx = V * separation(x[i, 0], x[j, 0], period)
             ry = V * (x[i, 1] - x[j, 1])
             mxx -= rx * ff_gw[s, 0]
             mxy -= rx * ff_gw[s, 1]
@@ -206,7 +208,8 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L):
 
 @kernel()
 def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
-                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris):
+                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris,
+                              period):
     """Gravity, fluid viscosity, Akinci boundary friction and the wall viscosity.
 
     Viscosity: the SPH Laplacian of Monaghan (2005, eq. 6.11; Koschier et al. 2019,
@@ -226,7 +229,7 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     :func:`sph_gym.boundary.wall_viscosity_ratio`): the viscous term extended to the
     solids' particles, with their velocities and volumes (:func:`wall_viscous_force`),
         a_i += 8 wall_nu sum_k Vb_k (v_ik . x_ik) / (|x_ik|^2 + 0.01 h^2) gradW_ik
-    or Morris' form of it.
+    or Morris' form of it. ``period`` > 0: periodic in x (separations are nearest images).
     """
     n = x.shape[0]
     eps = 0.01 * h * h
@@ -238,7 +241,7 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
         if nu > 0.0 and morris:
             for s in range(ff_start[i], ff_start[i + 1]):
                 j = ff_idx[s]
-                dx = x[i, 0] - x[j, 0]
+                dx = separation(x[i, 0], x[j, 0], period)
                 dy = x[i, 1] - x[j, 1]
                 c = c_morris * (dx * ff_gw[s, 0] + dy * ff_gw[s, 1]) / (dx * dx + dy * dy + eps)
                 ax += c * (v[i, 0] - v[j, 0])
@@ -246,7 +249,7 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
         elif nu > 0.0:
             for s in range(ff_start[i], ff_start[i + 1]):
                 j = ff_idx[s]
-                dx = x[i, 0] - x[j, 0]
+                dx = separation(x[i, 0], x[j, 0], period)
                 dy = x[i, 1] - x[j, 1]
                 vr = (v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy
                 c = c_visc * vr / (dx * dx + dy * dy + eps)
@@ -256,7 +259,7 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
             nui = friction_nu / rho_hat[i]
             for s in range(fb_start[i], fb_start[i + 1]):
                 k = fb_idx[s]
-                dx = x[i, 0] - xb[k, 0]
+                dx = separation(x[i, 0], xb[k, 0], period)
                 dy = x[i, 1] - xb[k, 1]
                 vr = (v[i, 0] - vb[k, 0]) * dx + (v[i, 1] - vb[k, 1]) * dy
                 if vr < 0.0:
@@ -266,7 +269,7 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
         if wall_nu > 0.0:
             for s in range(fb_start[i], fb_start[i + 1]):
                 fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s,
-                                            fb_idx[s], morris)
+                                            fb_idx[s], morris, period)
                 ax += fx
                 ay += fy
         acc[i, 0] = ax
@@ -274,12 +277,13 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
 
 
 @njit(cache=True, inline="always")
-def wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris):
+def wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris, period):
     """Fluid particle i's wall viscosity from solid particle k (slot s of the fb lists),
     per unit mass: ``8 wall_nu Vb_k (v_ik . x_ik) / (|x_ik|^2 + eps) gradW_ik``, or with
     ``morris`` ``2 wall_nu Vb_k (x_ik . gradW_ik) / (|x_ik|^2 + eps) v_ik``. Its reaction
-    on k is the negative of it times the fluid particle's mass."""
-    dx = x[i, 0] - xb[k, 0]
+    on k is the negative of it times the fluid particle's mass. ``period`` > 0: periodic
+    in x."""
+    dx = separation(x[i, 0], xb[k, 0], period)
     dy = x[i, 1] - xb[k, 1]
     vx = v[i, 0] - vb[k, 0]
     vy = v[i, 1] - vb[k, 1]
@@ -305,6 +309,18 @@ def drift(x, v, dt):
     for i in prange(x.shape[0]):
         x[i, 0] += dt * v[i, 0]
         x[i, 1] += dt * v[i, 1]
+
+
+@njit(cache=True)
+def wrap_periodic(x, lox, period):
+    """Bring positions that left a periodic x range ``[lox, lox + period)`` back into it
+    (after a drift: a particle moves less than a period per step)."""
+    hix = lox + period
+    for i in range(x.shape[0]):
+        if x[i, 0] < lox:
+            x[i, 0] += period
+        elif x[i, 0] >= hix:
+            x[i, 0] -= period
 
 
 @njit(cache=True)

@@ -5,6 +5,11 @@ lies in the 3 x 3 block of cells around it. Points are binned with a counting so
 (O(N), stable: within a cell, points keep their index order, so neighbour order and
 every sum over neighbours is deterministic).
 
+A grid may be periodic in x (a tank without side walls, ``Tank.periodic``): its
+``period`` is the tank's width, its cells tile that width exactly (a little wider than
+``h``), the block of a point in the first or last column of cells takes in the column at
+the other end as well, and every separation is the nearest image, :func:`separation`.
+
 The traversal of the 3 x 3 block is written once, in :func:`_visit`. It is used by a
 counting pass and a filling pass that build a compressed (CSR) neighbour list holding,
 for each pair, the index of the neighbour, the kernel value ``W_ij`` and its gradient
@@ -28,20 +33,61 @@ from .kernels import cubic_sigma, cubic_w_dw
 
 @dataclass
 class Grid:
-    """A uniform grid over a rectangle ``lo .. lo + cell * shape``; cells of side ``cell``."""
+    """A uniform grid over a rectangle ``lo .. lo + cell * shape``; cells of side ``cell``.
+    ``period`` > 0: periodic in x, ``period = cell * shape[0]`` (0: not periodic)."""
 
     lo: np.ndarray  # (2,)
     cell: float
     shape: tuple[int, int]
+    period: float = 0.0
 
     @classmethod
-    def covering(cls, lo, hi, cell: float) -> Grid:
+    def covering(cls, lo, hi, cell: float, period: float = 0.0) -> Grid:
+        """Cells of side at least ``cell`` over ``lo .. hi``; with ``period`` > 0 the x
+        extent is ``lo[0] .. lo[0] + period``, tiled by whole cells (at least
+        PERIODIC_MIN_CELLS of them, so that a block's three columns are distinct)."""
         lo = np.asarray(lo, dtype=np.float64)
         hi = np.asarray(hi, dtype=np.float64)
         if cell <= 0.0:
             raise ValueError(f"grid cell size must be positive, got {cell}")
+        if period > 0.0:
+            nx = int(math.floor(period / cell * (1.0 + 1e-12)))
+            if nx < PERIODIC_MIN_CELLS:
+                raise ValueError(f"a periodic grid's period ({period:g}) must be at least "
+                                 f"{PERIODIC_MIN_CELLS} cells of {cell:g}")
+            cell = period / nx
+            ny = max(int(math.ceil((hi[1] - lo[1]) / cell)), 1)
+            return cls(lo=lo, cell=float(cell), shape=(nx, ny), period=float(period))
         n = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
         return cls(lo=lo, cell=float(cell), shape=(int(n[0]), int(n[1])))
+
+
+PERIODIC_MIN_CELLS = 3
+
+
+@njit(cache=True, inline="always")
+def separation(a, b, period):
+    """``a - b``, or along a periodic axis (``period`` > 0) its nearest image: the one
+    separation every pass uses, so that all of them see the same pair geometry."""
+    d = a - b
+    if period > 0.0:
+        if d > 0.5 * period:
+            d -= period
+        elif d < -0.5 * period:
+            d += period
+    return d
+
+
+@njit(cache=True, inline="always")
+def wrap_column(cx, nx, period):
+    """The column of cells that a periodic grid's block around column ``cx`` takes in
+    from the other end (-1: none)."""
+    if period > 0.0:
+        if cx == 0:
+            return nx - 1
+        if cx == nx - 1:
+            return 0
+    return -1
 
 
 @dataclass
@@ -64,12 +110,28 @@ def _cell_of(x, y, lox, loy, inv_cell, nx, ny):
 
 
 @njit(cache=True, inline="always")
-def block_of(x, y, lox, loy, inv_cell, nx, ny):
+def block_of(x, y, lox, loy, inv_cell, nx, ny, period):
     """The 3 x 3 block of cells around the point (x, y), as the grid rows ``gy0 <= gy <
     gy1`` and, in each, the cells ``c0 <= cx < c1``: the points of a row's cells are the
-    sorted positions ``cell_start[gy * nx + c0] : cell_start[gy * nx + c1]``."""
+    sorted positions ``cell_start[gy * nx + c0] : cell_start[gy * nx + c1]``; and ``cw``,
+    the column a periodic grid adds from its other end (:func:`wrap_column`, -1: none),
+    whose points in a row are ``cell_start[gy * nx + cw] : cell_start[gy * nx + cw + 1]``.
+    Use :func:`block_run` to walk them."""
     cx, cy = _cell_of(x, y, lox, loy, inv_cell, nx, ny)
-    return max(cy - 1, 0), min(cy + 2, ny), max(cx - 1, 0), min(cx + 2, nx)
+    return (max(cy - 1, 0), min(cy + 2, ny), max(cx - 1, 0), min(cx + 2, nx),
+            wrap_column(cx, nx, period))
+
+
+@njit(cache=True, inline="always")
+def block_run(cell_start, row, c0, c1, cw, part):
+    """The sorted positions of part ``part`` (0: the cells ``c0 .. c1``, 1: the wrapped
+    column ``cw``) of a block's row ``row`` (= gy * nx): ``(first, end)``, empty where
+    there is no such part."""
+    if part == 0:
+        return cell_start[row + c0], cell_start[row + c1]
+    if cw < 0:
+        return 0, 0
+    return cell_start[row + cw], cell_start[row + cw + 1]
 
 
 @njit(cache=True)
@@ -134,15 +196,16 @@ SLOTS = 32
 
 
 @njit(cache=True, inline="always")
-def _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sigma,
-           out, idx, w, gw, slots):
+def _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h,
+           sigma, out, idx, w, gw, slots):
     """The one neighbour traversal: visit every source point within ``h`` of query ``i``.
 
     ``sorted_xs`` holds the source positions in cell order (``sorted_xs[s] =
     xs[order[s]]``): the three cells of a row of the 3 x 3 block are consecutive in that
     order, so the block is three contiguous runs of positions, read in sequence. Visiting
     cells and points in that order is the order of the row-major cells, so the neighbour
-    order does not depend on how the block is walked.
+    order does not depend on how the block is walked. A periodic grid's wrapped column
+    (:func:`block_of`) comes after a row's own cells.
 
     With ``out < 0`` it counts, and notes the slot ``s`` of each accepted point in
     ``slots`` (up to its length). The loop has no branch on the distance: the slot is
@@ -152,24 +215,26 @@ def _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, s
     neighbours."""
     xi = xq[i, 0]
     yi = xq[i, 1]
-    gy0, gy1, c0, c1 = block_of(xi, yi, lox, loy, inv_cell, nx, ny)
+    gy0, gy1, c0, c1, cw = block_of(xi, yi, lox, loy, inv_cell, nx, ny, period)
     h2 = h * h
     inv_h = 1.0 / h
     cap = slots.shape[0]
     k = 0
     for gy in range(gy0, gy1):
         row = gy * nx
-        for s in range(cell_start[row + c0], cell_start[row + c1]):
-            dx = xi - sorted_xs[s, 0]
-            dy = yi - sorted_xs[s, 1]
-            r2 = dx * dx + dy * dy
-            if out < 0:
-                if k < cap:
-                    slots[k] = s
-                k += 1 if r2 < h2 else 0
-            elif r2 < h2:
-                _write(out + k, s, dx, dy, r2, inv_h, sigma, order, idx, w, gw)
-                k += 1
+        for part in range(2):
+            first, end = block_run(cell_start, row, c0, c1, cw, part)
+            for s in range(first, end):
+                dx = separation(xi, sorted_xs[s, 0], period)
+                dy = yi - sorted_xs[s, 1]
+                r2 = dx * dx + dy * dy
+                if out < 0:
+                    if k < cap:
+                        slots[k] = s
+                    k += 1 if r2 < h2 else 0
+                elif r2 < h2:
+                    _write(out + k, s, dx, dy, r2, inv_h, sigma, order, idx, w, gw)
+                    k += 1
     return k
 
 
@@ -183,18 +248,18 @@ def _write(p, s, dx, dy, r2, inv_h, sigma, order, idx, w, gw):
 
 
 @kernel(parallel=False)
-def _build(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h):
+def _build(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h):
     """:func:`_build_into` with arrays of its own: ``(start, idx, w, gw)``."""
     nq = xq.shape[0]
-    return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h,
+    return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h,
                        np.empty((xs.shape[0], 2)), np.empty(nq + 1, dtype=np.int64),
                        np.empty((nq, SLOTS), dtype=np.int32), np.empty(0, dtype=np.int32),
                        np.empty(0), np.empty((0, 2)))
 
 
 @kernel()
-def _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted_xs, count,
-                slots, idx, w, gw):
+def _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h, sorted_xs,
+                count, slots, idx, w, gw):
     """Two passes over the queries: count (and note the accepted slots), then write the
     pairs of each query from the slots, or by a second traversal if it had more than
     SLOTS neighbours. ``sorted_xs`` (a row per source), ``count`` (``nq + 1``), ``slots``
@@ -213,7 +278,7 @@ def _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted
     no_g = np.empty((0, 2), dtype=np.float64)
     for i in prange(nq):
         count[i + 1] = _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny,
-                              h, sigma, -1, no_i, no_w, no_g, slots[i])
+                              period, h, sigma, -1, no_i, no_w, no_g, slots[i])
     for i in range(nq):
         count[i + 1] += count[i]
     nnz = count[nq]
@@ -228,14 +293,14 @@ def _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted
     for i in prange(nq):
         k = count[i + 1] - count[i]
         if k > SLOTS:
-            _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sigma,
-                   count[i], idx, w, gw, slots[i])
+            _visit(i, xq, sorted_xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h,
+                   sigma, count[i], idx, w, gw, slots[i])
             continue
         xi = xq[i, 0]
         yi = xq[i, 1]
         for m in range(k):
             s = slots[i, m]
-            dx = xi - sorted_xs[s, 0]
+            dx = separation(xi, sorted_xs[s, 0], period)
             dy = yi - sorted_xs[s, 1]
             _write(count[i] + m, s, dx, dy, dx * dx + dy * dy, inv_h, sigma, order, idx, w, gw)
     return count, idx, w, gw
@@ -282,7 +347,7 @@ def find_neighbors(queries: np.ndarray, sources: np.ndarray, grid: Grid, h: floa
         binned = bin_points(sources, grid)
     cell_start, order = binned
     start, idx, w, gw = _build(queries, sources, cell_start, order, grid.lo[0], grid.lo[1],
-                               1.0 / grid.cell, grid.shape[0], grid.shape[1], h)
+                               1.0 / grid.cell, grid.shape[0], grid.shape[1], grid.period, h)
     return NeighborList(start=start, idx=idx, w=w, gw=gw)
 
 
@@ -292,7 +357,13 @@ def bin_points(points: np.ndarray, grid: Grid):
                          grid.shape[0], grid.shape[1])
 
 
-def brute_force_neighbors(queries: np.ndarray, sources: np.ndarray, h: float) -> list[set]:
-    """Reference O(N^2) neighbour sets, for tests."""
-    d2 = np.sum((queries[:, None, :] - sources[None, :, :]) ** 2, axis=-1)
+def brute_force_neighbors(queries: np.ndarray, sources: np.ndarray, h: float,
+                          period: float = 0.0) -> list[set]:
+    """Reference O(N^2) neighbour sets, for tests (``period`` > 0: nearest images in x)."""
+    d = queries[:, None, :] - sources[None, :, :]
+    if period > 0.0:  # as separation() does it
+        dx = d[..., 0]
+        d[..., 0] = np.where(dx > 0.5 * period, dx - period,
+                             np.where(dx < -0.5 * period, dx + period, dx))
+    d2 = np.sum(d**2, axis=-1)
     return [set(np.nonzero(row < h * h)[0].tolist()) for row in d2]

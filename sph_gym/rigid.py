@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .neighbors import separation
+
 KINDS = ("dynamic", "static", "kinematic")
 DYNAMIC, STATIC, KINEMATIC = 0, 1, 2
 
@@ -220,9 +222,10 @@ CORNER_SIN = 1e-6
 
 
 @njit(cache=True, inline="always")
-def _direction(xb, i, j):
-    """Unit vector and distance from boundary particle i to j."""
-    ex = xb[j, 0] - xb[i, 0]
+def _direction(xb, i, j, period=0.0):
+    """Unit vector and distance from boundary particle i to j (``period`` > 0: periodic in
+    x, sph_gym.neighbors.separation)."""
+    ex = separation(xb[j, 0], xb[i, 0], period)
     ey = xb[j, 1] - xb[i, 1]
     length = math.sqrt(ex * ex + ey * ey)
     if length < 1e-300:

@@ -290,6 +290,9 @@ class Tank:
     lo: tuple[float, float] = (0.0, 0.0)
     hi: tuple[float, float] = (1.0, 1.0)
     closed_top: bool = True
+    # no side walls: x wraps around with the tank's width as the period (a channel whose
+    # floor and lid run on; what leaves on the right comes back on the left)
+    periodic: bool = False
 
     def validate(self, key: str = "tank") -> None:
         self.lo = _pair(self.lo, f"{key}.lo")
@@ -297,8 +300,10 @@ class Tank:
         if not (self.hi[0] > self.lo[0] and self.hi[1] > self.lo[1]):
             raise SceneError(f"{key}.hi {list(self.hi)} must be above and right of {key}.lo "
                              f"{list(self.lo)}")
-        if not isinstance(self.closed_top, bool):
-            raise SceneError(f"{key}.closed_top must be true or false, got {self.closed_top!r}")
+        for name in ("closed_top", "periodic"):
+            if not isinstance(getattr(self, name), bool):
+                raise SceneError(f"{key}.{name} must be true or false, got "
+                                 f"{getattr(self, name)!r}")
 
 
 @dataclass
@@ -447,8 +452,23 @@ class Scene:
         return top
 
     @property
+    def period(self) -> float:
+        """The x period of a periodic tank (``Tank.periodic``; its width), else 0."""
+        if self.tank is not None and self.tank.periodic:
+            return float(self.tank.hi[0]) - float(self.tank.lo[0])
+        return 0.0
+
+    @property
     def domain(self) -> tuple[np.ndarray, np.ndarray]:
-        """Rectangle that every particle must stay in; leaving it is an error."""
+        """Rectangle that every particle must stay in; leaving it is an error. A periodic
+        tank's domain spans its width exactly in x (the particles wrap around in it)."""
+        lo, hi = self._domain()
+        if self.period > 0.0:
+            lo = np.array([self.tank.lo[0], lo[1]], dtype=np.float64)
+            hi = np.array([self.tank.hi[0], hi[1]], dtype=np.float64)
+        return lo, hi
+
+    def _domain(self) -> tuple[np.ndarray, np.ndarray]:
         if self.domain_lo is not None and self.domain_hi is not None:
             return np.array(self.domain_lo), np.array(self.domain_hi)
         los, his = [], []
@@ -470,6 +490,28 @@ class Scene:
         return lo, hi
 
     # ---- validation -------------------------------------------------------------------
+    def _check_periodic(self) -> None:
+        """A periodic tank (``tank.periodic``): what it allows."""
+        width = self.period
+        if self.solids or self.bodies:
+            raise SceneError("tank.periodic: a periodic tank takes fluid only; solids and "
+                             f"bodies are not supported in it (this scene has "
+                             f"{len(self.solids)} solid(s) and {len(self.bodies)} body(ies))")
+        cells = width / self.spacing
+        if abs(cells - round(cells)) > 1e-6 * cells:
+            raise SceneError(f"tank.periodic: the tank's width ({width:g} m) must be a whole "
+                             f"number of spacings ({self.spacing:g} m; it is {cells:.6g}), so "
+                             "that the fluid's lattice continues across the period's ends")
+        if width < 3.0 * self.h * (1.0 - 1e-9):
+            raise SceneError(f"tank.periodic: the tank's width ({width:g} m) must be at least "
+                             f"three kernel supports (3 x {self.h:g} m)")
+        for name, value in (("domain_lo", self.domain_lo), ("domain_hi", self.domain_hi)):
+            edge = self.tank.lo[0] if name == "domain_lo" else self.tank.hi[0]
+            if value is not None and abs(float(value[0]) - float(edge)) > 1e-9 * width:
+                raise SceneError(f"tank.periodic: {name} x ({value[0]:g}) must be the "
+                                 f"tank's {'left' if name == 'domain_lo' else 'right'} edge "
+                                 f"({edge:g}): the domain wraps around the tank's width")
+
     def validate(self) -> Scene:
         """Check everything that can be checked before making particles; returns self."""
         from .rigid import Body
@@ -509,6 +551,8 @@ class Scene:
         for i, b in enumerate(self.bodies):
             b.validate(f"body[{i}]")
         self._check_bodies_start_free()
+        if self.period > 0.0:
+            self._check_periodic()
         lo, hi = self.domain
         if not np.all(hi > lo):
             raise SceneError(f"domain_hi {hi.tolist()} must be above and right of domain_lo "

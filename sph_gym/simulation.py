@@ -25,6 +25,7 @@ import numpy as np
 from .boundary import (
     boundary_volumes,
     contour_links,
+    periodic_tank_particles,
     tank_links,
     tank_particles,
     wall_viscosity_ratio,
@@ -43,6 +44,7 @@ from .fluid import (
     gradient_correction,
     kick,
     non_pressure_acceleration,
+    wrap_periodic,
 )
 from .neighbors import (
     WORK_BOUNDARY_PAIRS,
@@ -250,8 +252,10 @@ def _state_file(path) -> Path:
 
 
 def _grid_tuple(g: Grid) -> tuple:
-    """A grid as the compiled step takes it: (lo x, lo y, 1 / cell, nx, ny)."""
-    return (float(g.lo[0]), float(g.lo[1]), 1.0 / g.cell, int(g.shape[0]), int(g.shape[1]))
+    """A grid as the compiled step takes it: (lo x, lo y, 1 / cell, nx, ny, period in x or
+    0)."""
+    return (float(g.lo[0]), float(g.lo[1]), 1.0 / g.cell, int(g.shape[0]), int(g.shape[1]),
+            float(g.period))
 
 
 def _check_thickness(name: str, shape, sample: np.ndarray, spacing: float,
@@ -291,7 +295,14 @@ class Simulation:
         # from which the contacts read the solid's surface and its normal
         solids_x, solids_V, solids_links = [], [], []
         outlines = []
-        if s.tank is not None:
+        self.period = s.period  # x period of a periodic tank (0: none)
+        if s.tank is not None and self.period > 0.0:
+            xt, links = periodic_tank_particles(s.tank.lo, s.tank.hi, sampling, offset,
+                                                s.tank.closed_top)
+            solids_x.append(xt)
+            solids_V.append(boundary_volumes(xt, self.hb, self.period, float(s.tank.lo[0])))
+            solids_links.append(links)
+        elif s.tank is not None:
             xt = tank_particles(s.tank.lo, s.tank.hi, sampling, offset, s.tank.closed_top)
             solids_x.append(xt)
             solids_V.append(boundary_volumes(xt, self.hb))
@@ -361,7 +372,11 @@ class Simulation:
         self.bounds = (lo, hi)
         if s.tank is not None and not s.tank.closed_top and s.domain_hi is None:
             self.bounds = (lo, np.array([hi[0], np.inf]))
-        self.grid = Grid.covering(lo - self.h, hi + self.h, self.h)
+        if self.period > 0.0:  # x wraps around: the grid tiles the period exactly
+            self.grid = Grid.covering((lo[0], lo[1] - self.h), (hi[0], hi[1] + self.h), self.h,
+                                      period=self.period)
+        else:
+            self.grid = Grid.covering(lo - self.h, hi + self.h, self.h)
         self.keep_out = self._keep_out_params(offset)
         # contacts: two solids' true surfaces touch when their sampled surfaces are
         # contact_distance apart; contacts are made up to contact_reach; a particle at that
@@ -461,8 +476,10 @@ class Simulation:
         target = depth + KEEP_OUT_MARGIN * self.scene.spacing
         nxt = self.boundary_next
         has = np.nonzero(nxt >= 0)[0]
-        longest = float(np.max(np.hypot(*(self.xb[nxt[has]] - self.xb[has]).T))) \
-            if len(has) else 0.0
+        d = self.xb[nxt[has]] - self.xb[has]
+        if self.period > 0.0:  # a periodic wall's contour runs through the period's ends
+            d[:, 0] -= self.period * np.round(d[:, 0] / self.period)
+        longest = float(np.max(np.hypot(*d.T))) if len(has) else 0.0
         if math.sqrt(2.0) * target > self.grid.cell:
             deepest = (self.grid.cell / math.sqrt(2.0)) / self.scene.spacing - KEEP_OUT_MARGIN
             raise SceneError(f"boundary_offset puts the boundary layer {depth:.3g} m "
@@ -753,7 +770,7 @@ class Simulation:
                            self.mirror, self.rho_hat, self.alpha, self.n_neighbors)
         if self.corrected:
             gradient_correction(ff.start, ff.idx, ff.gw, fb.start, self.x, self.V, self.rho_hat,
-                                self.grad_correction)
+                                self.grad_correction, self.grid.period)
 
     def _diffusion_nu(self) -> float:
         """The viscosity that limits the explicit step: the fluid's, or the wall's if
@@ -794,7 +811,8 @@ class Simulation:
         non_pressure_acceleration(ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, self.x,
                                   self.v, self.xb, self.vb, self.V, self.Vb, self.rho_hat,
                                   gx, gy, s.fluid.viscosity, friction_nu,
-                                  self.h, self.acc, self._wall_nu(), self._morris())
+                                  self.h, self.acc, self._wall_nu(), self._morris(),
+                                  self.grid.period)
 
     def _time_step(self) -> float:
         """CFL: dt = cfl dx / v_max over fluid (after this step's forces) and boundary."""
@@ -1036,6 +1054,8 @@ class Simulation:
         # carries part of the load of the constant-density solve), p = rho0 rho_hat^2 K / dt
         np.multiply(self.kappa_impulse, self.rho0 * self.rho_hat**2 / dt, out=self.pressure)
         drift(self.x, self.v, dt)
+        if self.grid.period > 0.0:
+            wrap_periodic(self.x, float(self.grid.lo[0]), self.grid.period)
         self.dt = dt
         self.time += dt
         self.step_count += 1

@@ -40,6 +40,7 @@ from .fluid import (
     gradient_correction,
     kick,
     non_pressure_acceleration,
+    wrap_periodic,
 )
 from .jit import kernel, serial
 from .neighbors import _build, _build_into, counting_sort, counting_sort_into
@@ -143,9 +144,10 @@ def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box):
     for a in range(nq):
         q[a, 0] = xb[dynamic_particles[a], 0]
         q[a, 1] = xb[dynamic_particles[a], 1]
-    lox, loy, inv_cell, nx, ny = cgrid
+    lox, loy, inv_cell, nx, ny, period = cgrid
     cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny)
-    start, idx, _, _ = _build(q, xb, cell_start, order, lox, loy, inv_cell, nx, ny, radius)
+    start, idx, _, _ = _build(q, xb, cell_start, order, lox, loy, inv_cell, nx, ny, period,
+                              radius)
     pa = np.empty(idx.shape[0], dtype=np.int64)
     pb = np.empty(idx.shape[0], dtype=np.int64)
     nc = 0
@@ -191,11 +193,11 @@ def bodies_ok(bodies, runaway, lo, hi):
 def _neighbors(xq, xs, grid, h, work):
     """The neighbour list of queries ``xq`` among sources ``xs`` (sph_gym.neighbors), built
     in the workspace ``work``: ``(start, idx, w, gw)``."""
-    lox, loy, inv_cell, nx, ny = grid
+    lox, loy, inv_cell, nx, ny, period = grid
     cell_of, cell_start, order, sorted_xs, count, slots, idx, w, gw = work
     counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, cell_start, order)
-    return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, h, sorted_xs,
-                       count, slots, idx, w, gw)
+    return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h,
+                       sorted_xs, count, slots, idx, w, gw)
 
 
 @kernel(parallel=False)
@@ -224,7 +226,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     density_and_factor(ff_start, ff_w, ff_gw, fb_start, fb_idx, fb_w, fb_gw, V, Vb, mirror,
                        rho_hat, alpha, n_nb)
     if corrected:
-        gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, Lc)
+        gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, Lc, grid[5])
     # the strong-coupling pairs and the step's fluid impulse on each body
     if dynamic_particles.shape[0] > 0:
         pair_i, pair_s = coupled_pairs(fb_start, fb_idx, is_dynamic)
@@ -246,7 +248,8 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
             inv_inertia, J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step,
             Lc, corrected)
     non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
-                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris)
+                              V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris,
+                              grid[5])
     friction_impulse = np.zeros((xb.shape[0] if n_bodies > 0 else 0, 2))
     if n_bodies > 0:
         friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass,
@@ -286,6 +289,8 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     for i in range(pressure.shape[0]):
         pressure[i] = kappa_impulse[i] * (rho0 * (rho_hat[i] * rho_hat[i]) / dt)
     drift(x, v, dt)
+    if grid[5] > 0.0:
+        wrap_periodic(x, grid[0], grid[5])
     bad, cause, top = first_bad_particle(x, v, lo[0], lo[1], hi[0], hi[1], runaway * runaway)
     ok = bodies_ok(bodies, runaway, lo, hi) if n_bodies > 0 else True
     return dt, pressure_peak, p_it, p_err, div_it, div_err, bad, cause, top, ok
