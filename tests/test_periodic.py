@@ -1,0 +1,180 @@
+"""Periodic tanks (``Tank.periodic``): x wraps around with the tank's width as the period.
+The neighbour search across the period's ends, the scene's rules, the compiled step
+against the reference step, and the flow: a periodic channel is the same everywhere along
+x, so rolling its fluid by whole spacings must roll the flow and change nothing else."""
+
+import math
+
+import numpy as np
+import pytest
+from test_stepper import assert_same, build  # noqa: F401 (build: a fixture)
+
+from sph_gym import Box, Circle, Fluid, FluidBlock, Scene, SceneError, Simulation, Solid, Tank
+from sph_gym.neighbors import Grid, brute_force_neighbors, find_neighbors
+from sph_gym.rigid import Body
+from sph_gym.scene import Solver
+
+
+def _sets(nb, n):
+    return [set(nb.idx[nb.start[i]:nb.start[i + 1]].tolist()) for i in range(n)]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_periodic_neighbours_are_the_nearest_images(seed):
+    """Identical sets to brute force with nearest images in x: random points, points on
+    the period's ends and on cell borders, a lattice, and another set of sources; and the
+    same kernel values as the points moved by a whole period would give."""
+    rng = np.random.default_rng(seed)
+    period, h = 0.5, 0.05
+    grid = Grid.covering((0.0, 0.0), (period, 0.3), h, period=period)
+    assert grid.shape[0] == 10 and grid.cell * grid.shape[0] == pytest.approx(period)
+    n = 600
+    pts = np.c_[rng.uniform(0.0, period, n), rng.uniform(0.0, 0.3, n)]
+    pts[:20, 0] = 0.0
+    pts[20:40, 0] = np.nextafter(period, 0.0)
+    pts[40:80, 0] = grid.cell * rng.integers(0, grid.shape[0], 40)
+    pts[80:100, 1] = grid.cell * rng.integers(0, grid.shape[1], 20)
+    lattice = np.stack(np.meshgrid((np.arange(20) + 0.5) * 0.025,
+                                   (np.arange(8) + 0.5) * 0.025), -1).reshape(-1, 2)
+    for q, s in ((pts, pts), (lattice, lattice), (pts, lattice)):
+        nb = find_neighbors(q, s, grid, h)
+        assert _sets(nb, len(q)) == brute_force_neighbors(q, s, h, period)
+    # a pair across the ends has the kernel of the pair brought together
+    nb = find_neighbors(pts, pts, grid, h)
+    for i in range(40):
+        for k in range(nb.start[i], nb.start[i + 1]):
+            j = nb.idx[k]
+            d = pts[i] - pts[j]
+            d[0] -= period * round(d[0] / period)
+            r = math.hypot(*d)
+            assert r < h
+            if r > 0.0:  # grad W points along the nearest image's separation
+                g = nb.gw[k]
+                assert abs(g[0] * d[1] - g[1] * d[0]) < 1e-9 * (abs(g).max() * r + 1e-300)
+                assert g @ d <= 0.0
+
+
+def _channel(method="dfsph", closed_top=False, **fluid):
+    return Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(0.4, 0.4), periodic=True,
+                                          closed_top=closed_top),
+                 blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.4, 0.2))],
+                 fluid=Fluid(**fluid), gravity=(0.5, -9.81),
+                 solver=Solver(method=method, dt_max=2e-3))
+
+
+def test_periodic_tank_scene_rules():
+    """What a periodic tank allows, refused with the key and what is allowed."""
+    ok = _channel()
+    assert ok.period == pytest.approx(0.4)
+    lo, hi = ok.domain
+    assert (lo[0], hi[0]) == (0.0, 0.4)
+    with pytest.raises(SceneError, match="solids and bodies are not supported"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
+              blocks=[FluidBlock(hi=(0.4, 0.1))],
+              solids=[Solid(shape=Box(center=(0.2, 0.3), size=(0.1, 0.1)))]).validate()
+    with pytest.raises(SceneError, match="solids and bodies are not supported"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
+              blocks=[FluidBlock(hi=(0.4, 0.1))],
+              bodies=[Body(parts=[Circle(center=(0.2, 0.3), radius=0.05)],
+                           density=500.0)]).validate()
+    with pytest.raises(SceneError, match="whole number of spacings"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.41, 0.4), periodic=True),
+              blocks=[FluidBlock(hi=(0.41, 0.1))]).validate()
+    with pytest.raises(SceneError, match="three kernel supports"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.1, 0.4), periodic=True),
+              blocks=[FluidBlock(hi=(0.1, 0.1))]).validate()
+    with pytest.raises(SceneError, match="domain_lo x"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
+              blocks=[FluidBlock(hi=(0.4, 0.1))], domain_lo=(-0.1, -0.1),
+              domain_hi=(0.4, 0.5)).validate()
+    with pytest.raises(SceneError, match="tank.periodic must be true or false"):
+        Scene.from_dict({"spacing": 0.025, "tank": {"hi": [0.4, 0.4], "periodic": 1},
+                         "fluid_block": [{"hi": [0.4, 0.1]}]})
+    # a file says it as the builder does, and reads back the same
+    again = Scene.from_dict(ok.to_dict())
+    assert again.tank.periodic and again.period == ok.period
+    # DFSPH still needs a free surface: a channel filled to its lid is refused
+    full = Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.2), periodic=True),
+                 blocks=[FluidBlock(hi=(0.4, 0.2))])
+    with pytest.raises(SceneError, match="free surface"):
+        Simulation(full)
+    Simulation(Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.2), periodic=True),
+                     blocks=[FluidBlock(hi=(0.4, 0.2))], solver=Solver(method="wcsph")))
+
+
+def test_periodic_walls_are_continuous_contours():
+    """Floor and lid are sampled every period / n and link across the period's ends; their
+    Akinci volumes are those of an endless straight row."""
+    from sph_gym.boundary import straight_wall_volume
+
+    sim = Simulation(_channel(closed_top=True))
+    xb, nxt, prv = sim.xb, sim.boundary_next, sim.boundary_prev
+    assert len(xb) == 2 * 16
+    d = xb[nxt] - xb
+    d[:, 0] -= 0.4 * np.round(d[:, 0] / 0.4)
+    assert np.allclose(np.hypot(*d.T), 0.025)
+    floor = xb[:, 1] < 0.0
+    assert np.all(d[floor, 0] < 0.0) and np.all(d[~floor, 0] > 0.0)  # the solid on the left
+    assert np.all(prv[nxt] == np.arange(len(xb)))
+    assert np.allclose(sim.Vb, straight_wall_volume(0.025, sim.hb))
+
+
+@pytest.mark.usefixtures("build")  # the threaded and the serial build
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_compiled_step_is_bit_identical_to_reference_in_a_periodic_tank(method):
+    """Fluid flowing down a periodic channel (a tilted gravity) with wall viscosity and
+    Akinci's wall friction: every step crosses the period's ends."""
+    scene = _channel(method, closed_top=(method == "wcsph"), boundary_viscosity=0.01,
+                     boundary_friction=0.1)
+    a, b = Simulation(scene), Simulation(scene)
+    a.v[:, 0] = b.v[:, 0] = 0.5
+    for k in range(120):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+    assert np.all((a.x[:, 0] >= 0.0) & (a.x[:, 0] <= 0.4))
+    assert a.time * 0.5 > 0.4 / 16  # the fluid moved by more than a spacing
+
+
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_a_rolled_periodic_channel_flows_the_same(method):
+    """Rolling the fluid of a periodic channel by whole spacings (the floor's particles are
+    a spacing apart, so they map onto themselves) rolls the flow and nothing else: after
+    60 steps of a shear flow with a vortex in it, every particle's velocity agrees with
+    its counterpart's to 1e-9 m/s. Particles that start next to the period's ends in one
+    run start in the middle in another."""
+    def run(roll):
+        scene = _channel(method)
+        scene.fluid.boundary_viscosity = 0.01
+        sim = Simulation(scene)
+        x0 = sim.x.copy()
+        y = x0[:, 1]
+        phase = 2.0 * math.pi * x0[:, 0] / 0.4
+        sim.v[:, 0] = 0.3 * y / 0.2 + 0.1 * np.sin(phase) * np.cos(math.pi * y / 0.2)
+        sim.v[:, 1] = 0.05 * np.cos(phase) * np.sin(math.pi * y / 0.2)
+        sim.x[:, 0] = (x0[:, 0] + roll * 0.025) % 0.4
+        for _ in range(60):
+            sim.step()
+        back = (sim.x[:, 0] - roll * 0.025) % 0.4
+        return np.c_[back, sim.x[:, 1]], sim.v.copy()
+
+    x, v = run(0)
+    assert np.abs(v).max() > 0.2
+    for roll in (1, 5, 8):
+        x1, v1 = run(roll)
+        dx = x1 - x
+        dx[:, 0] -= 0.4 * np.round(dx[:, 0] / 0.4)
+        assert np.abs(dx).max() < 1e-9, roll
+        assert np.abs(v1 - v).max() < 1e-9, (roll, np.abs(v1 - v).max())
+
+
+def test_periodic_state_is_saved_and_restored_exactly(tmp_path):
+    sim = Simulation(_channel())
+    sim.run(0.1)
+    sim.save(tmp_path / "state.npz")
+    sim.run(0.2)
+    other = Simulation.load(tmp_path / "state.npz")
+    assert other.scene.tank.periodic
+    other.run(0.2)
+    assert np.array_equal(other.positions, sim.positions)
+    assert np.array_equal(other.velocities, sim.velocities)
