@@ -56,6 +56,10 @@ SLIP_DRAG_TOL = 0.01
 SLIP_SAMPLE = 0.05  # s, free slip: time between samples of the slab's momentum
 # no slip (the wall viscosity at the fluid's): the speed the slab loses against Stokes'
 NO_SLIP_TOL = 0.1
+# channel flow: largest error of the row-mean velocity profile over the samples, as a
+# fraction of the steady surface speed
+CHANNEL_TOL = 0.05
+CHANNEL_SAMPLES = (0.5, 1.0, 2.0, 4.0)  # sample times, in units of the slowest mode's time
 CYLINDER_TOL = 0.1  # oscillating cylinder: largest error of the first harmonic, of U0
 CYLINDER_SAMPLES = 40  # per period
 SLOT_CONTRACTION = math.pi / (math.pi + 2.0)  # a jet from a slot in a wall (Kirchhoff)
@@ -100,6 +104,7 @@ QUICK = {
     "free_slip": dict(spacing=0.025),
     "no_slip": dict(spacing=0.025),
     "oscillating_cylinder": dict(spacing=0.02),
+    "channel_flow": dict(spacing=0.0125),
     "wall_volume": dict(spacing=0.025),
     "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
@@ -121,6 +126,7 @@ FULL = {
     "free_slip": dict(spacing=0.01),
     "no_slip": dict(spacing=0.01),
     "oscillating_cylinder": dict(spacing=0.01),
+    "channel_flow": dict(spacing=0.005),
     "wall_volume": dict(spacing=0.0125),
     "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
@@ -1181,6 +1187,173 @@ def plot_standing_wave(res: StandingWaveResult, path: Path) -> None:
     plt.close(fig)
 
 
+# =========================================================================== channel flow
+def channel_profile(y, t: float, g: float, nu: float, depth: float, terms: int = 400):
+    """The speed ``u(y, t)`` of an open channel flow started from rest: a layer ``depth``
+    deep on a no-slip floor (``y = 0``) under a free surface (no shear at ``y = depth``),
+    pulled along the floor by the body force ``g`` (per unit mass), kinematic viscosity
+    ``nu``. ``u_t = nu u_yy + g``, so
+
+        u = g / (2 nu) y (2 H - y)
+            - sum_k 16 g H^2 / (nu pi^3 k^3) sin(k pi y / 2 H) exp(-k^2 pi^2 nu t / 4 H^2)
+
+    over odd k (the first of them, k = 1, decays over ``4 H^2 / (pi^2 nu)``); the steady
+    surface speed is ``g H^2 / (2 nu)``. It is half of plane Poiseuille flow started from
+    rest (Morris, Fox & Zhu 1997, whose SPH test it is)."""
+    y = np.asarray(y, dtype=np.float64)
+    H = float(depth)
+    u = g / (2.0 * nu) * y * (2.0 * H - y)
+    for n in range(terms):
+        k = 2 * n + 1
+        decay = math.exp(-(k * math.pi) ** 2 * nu * t / (4.0 * H * H))
+        if decay == 0.0:
+            break
+        u = u - (16.0 * g * H * H / (nu * math.pi**3 * k**3) * decay
+                 * np.sin(k * math.pi * y / (2.0 * H)))
+    return u
+
+
+@dataclass
+class ChannelFlowResult:
+    """Figures of :func:`channel_flow` (NaN where the run diverged: see ``error``)."""
+
+    spacing: float
+    depth: float  # H, m
+    width: float  # the period, m
+    viscosity: float  # m^2/s
+    speed: float  # steady surface speed g H^2 / (2 nu), m/s
+    force: float  # body force along the floor, m/s^2
+    time_scale: float  # 4 H^2 / (pi^2 nu), s: the slowest mode's decay time
+    method: str
+    pressure_gradient: str
+    viscosity_model: str
+    boundary_pressure: str
+    n_fluid: int = 0
+    steps: int = 0
+    wall_seconds: float = 0.0
+    error: str | None = None
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, the samples
+    y: np.ndarray = field(default_factory=lambda: np.zeros(0))  # m, the rows' mean heights
+    profile: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # m/s, sample x row
+    exact: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # m/s, the same
+    max_error: float = math.nan  # largest |profile - exact| / speed over samples and rows
+    sample_errors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample
+    surface_error: float = math.nan  # top row at the last sample, (sim - exact) / speed
+
+    name = "channel_flow"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.sample_errors) == len(CHANNEL_SAMPLES)
+        rows = [Measure("largest error of the velocity profile, all samples",
+                        100.0 * self.max_error, "0 (the series solution)",
+                        f"within {100 * CHANNEL_TOL:g} % of the surface speed",
+                        ok and self.max_error <= CHANNEL_TOL, "% of U")]
+        for f, e in zip(CHANNEL_SAMPLES, self.sample_errors, strict=False):
+            rows.append(Measure(f"largest error of the profile at t = {f:g} T", 100.0 * e,
+                                "0", "reported", None, "% of U"))
+        rows.append(Measure("surface speed at the end, error", 100.0 * self.surface_error,
+                            "0", "reported", None, "% of U"))
+        return rows
+
+
+def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float = 0.05,
+                 speed: float = 0.2, columns: int = 24, solver: dict | None = None,
+                 viscosity_model: str | None = "morris") -> ChannelFlowResult:
+    """An open channel flow started from rest (:func:`channel_profile`): a periodic tank
+    (``Tank.periodic``) ``columns`` spacings long, filled ``depth`` deep, with a no-slip
+    floor (``Fluid.boundary_viscosity`` = the fluid's ``viscosity``) and a free surface;
+    gravity tilted so that its component along the floor drives a steady surface speed
+    ``speed``. At ``CHANNEL_SAMPLES`` times of the slowest mode's decay time the mean
+    velocity of each row of particles (bins one spacing high) is compared with the series
+    solution at the row's mean height. Judged: the largest error over rows and samples, of
+    the steady surface speed (``CHANNEL_TOL``).
+
+    It runs Morris' Laplacian (``viscosity_model``; None: the scene's default), whose shear
+    viscosity on the lattice is the fluid's; Monaghan's has 0.65 of it for a shear along
+    the rows, which is this flow (docs/validation.md, "The viscosity on a particle
+    lattice"). ``solver`` sets :class:`sph_gym.scene.Solver` fields."""
+    H, nu, U = float(depth), float(viscosity), float(speed)
+    if not (H > 0.0 and nu > 0.0 and U > 0.0 and columns >= 6):
+        raise ValueError("the channel flow needs depth, viscosity and speed > 0 and "
+                         f"columns >= 6, got {depth}, {viscosity}, {speed} and {columns}")
+    rows = int(round(H / spacing))
+    if abs(rows * spacing - H) > 1e-9 * H:
+        raise ValueError(f"the channel's depth ({H:g} m) must be a whole number of spacings "
+                         f"({spacing:g} m)")
+    force = 2.0 * nu * U / (H * H)
+    width = columns * spacing
+    g = 9.81
+    scene = Scene(spacing=spacing, gravity=(force, -g), solver=Solver(**(solver or {})),
+                  tank=Tank(lo=(0.0, 0.0), hi=(width, 2.0 * H), periodic=True,
+                            closed_top=False),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, H))])
+    scene.fluid.viscosity = nu
+    scene.fluid.boundary_viscosity = nu
+    if viscosity_model is not None:
+        scene.fluid.viscosity_model = viscosity_model
+    sim = Simulation(scene)
+    tv = 4.0 * H * H / (math.pi**2 * nu)
+    res = ChannelFlowResult(spacing=spacing, depth=H, width=width, viscosity=nu, speed=U,
+                            force=force, time_scale=tv, method=scene.solver.method,
+                            pressure_gradient=scene.solver.pressure_gradient,
+                            viscosity_model=scene.fluid.viscosity_model,
+                            boundary_pressure=scene.solver.boundary_pressure,
+                            n_fluid=sim.n_fluid)
+    times, ys, profiles, exacts = [], [], [], []
+    with checked(sim, res):
+        for f in CHANNEL_SAMPLES:
+            sim.advance(f * tv)
+            y, vx = sim.positions[:, 1], sim.velocities[:, 0]
+            row = np.clip(np.floor(y / spacing).astype(np.int64), 0, rows - 1)
+            count = np.bincount(row, minlength=rows)
+            if np.any(count == 0):
+                raise SimulationError(f"t = {sim.time:.3g} s: a row of the channel is empty")
+            ym = np.bincount(row, weights=y, minlength=rows) / count
+            um = np.bincount(row, weights=vx, minlength=rows) / count
+            times.append(sim.time)
+            ys.append(ym)
+            profiles.append(um)
+            exacts.append(channel_profile(ym, sim.time, force, nu, H))
+    if res.error is not None:
+        return res
+    res.time = np.array(times)
+    res.y = np.mean(ys, axis=0)
+    res.profile, res.exact = np.array(profiles), np.array(exacts)
+    err = np.abs(res.profile - res.exact) / U
+    res.sample_errors = err.max(axis=1)
+    res.max_error = float(err.max())
+    res.surface_error = float((res.profile[-1, -1] - res.exact[-1, -1]) / U)
+    return res
+
+
+def plot_channel_flow(res: ChannelFlowResult, path: Path) -> None:
+    """The rows' mean speed against height at each sample, with the series solution."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    yy = np.linspace(0.0, res.depth, 100)
+    for k, t in enumerate(res.time):
+        c = f"C{k}"
+        ax.plot(channel_profile(yy, float(t), res.force, res.viscosity, res.depth) / res.speed,
+                yy / res.depth, "-", color=c, lw=1)
+        ax.plot(res.profile[k] / res.speed, res.y / res.depth, "o", ms=3, color=c,
+                label=f"t = {t / res.time_scale:.2g} T")
+    ax.plot([], [], "-", color="k", lw=1, label="series solution")
+    ax.set_xlabel("u / U (U: the steady surface speed)")
+    ax.set_ylabel("y / H")
+    ax.set_title(f"channel flow, {res.method.upper()}, {res.pressure_gradient} push, "
+                 f"H/dx = {res.depth / res.spacing:g}: largest error "
+                 f"{100 * res.max_error:.1f} % of U" + (" (diverged)" if res.error else ""),
+                 fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 # =================================================================== oscillating cylinder
 @dataclass
 class OscillatingCylinderResult:
@@ -1660,6 +1833,8 @@ CHECKS = {
                 "No slip, the fluid's viscosity at the wall (Stokes' first problem)"),
     "oscillating_cylinder": (oscillating_cylinder, plot_oscillating_cylinder,
                              "Oscillating cylinder, Stokes' second problem around a circle"),
+    "channel_flow": (channel_flow, plot_channel_flow,
+                     "Channel flow started from rest, a periodic tank (Morris et al. 1997)"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     "torricelli": (torricelli, plot_torricelli,
@@ -1749,6 +1924,19 @@ def _describe(name: str, res) -> str:
                 "first harmonic of the mean azimuthal speed in rings one spacing wide, "
                 "fitted over the last two periods, against the exact "
                 "U0 K1(lambda r) / K1(lambda R), lambda = sqrt(i omega / nu).")
+    if name == "channel_flow":
+        return (f"{res.method.upper()}, {res.boundary_pressure!r} wall, "
+                f"{res.pressure_gradient!r} pressure push, dx = {res.spacing:g} m (H/dx = "
+                f"{res.depth / res.spacing:g}, {res.n_fluid} fluid particles), viscosity "
+                f"{res.viscosity:g} m^2/s ({res.viscosity_model!r} Laplacian) and the wall "
+                f"viscosity at it: a periodic tank {res.width:g} m long filled "
+                f"{res.depth:g} m deep, open above, gravity tilted to pull the water along "
+                f"the floor at {res.force:.4g} m/s^2 (steady surface speed U = "
+                f"{res.speed:g} m/s; slowest mode T = 4 H^2 / (pi^2 nu) = "
+                f"{res.time_scale:.4g} s), from rest; {res.steps} steps "
+                f"({res.wall_seconds:.1f} s wall). Each row's mean speed at t = "
+                + ", ".join(f"{f:g}" for f in CHANNEL_SAMPLES)
+                + " T against the series solution at the row's mean height.")
     if name == "torricelli":
         return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "
                 f"{res.viscosity:g} m^2/s: a vessel {res.width:g} m wide, filled "

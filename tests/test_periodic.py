@@ -13,6 +13,13 @@ from sph_gym import Box, Circle, Fluid, FluidBlock, Scene, SceneError, Simulatio
 from sph_gym.neighbors import Grid, brute_force_neighbors, find_neighbors
 from sph_gym.rigid import Body
 from sph_gym.scene import Solver
+from sph_gym.validation import (
+    CHANNEL_SAMPLES,
+    CHANNEL_TOL,
+    QUICK,
+    channel_flow,
+    channel_profile,
+)
 
 
 def _sets(nb, n):
@@ -178,3 +185,43 @@ def test_periodic_state_is_saved_and_restored_exactly(tmp_path):
     other.run(0.2)
     assert np.array_equal(other.positions, sim.positions)
     assert np.array_equal(other.velocities, sim.velocities)
+
+
+def test_channel_profile_solves_the_open_channel_problem():
+    """The series of sph_gym.validation.channel_profile: at rest at t = 0, the parabola
+    g y (2 H - y) / (2 nu) at late times, no slip at the floor, no shear at the surface,
+    and u_t = nu u_yy + g in between (central differences)."""
+    g, nu, H = 0.5, 0.05, 0.2
+    y = np.linspace(0.0, H, 81)
+    steady = g / (2 * nu) * y * (2 * H - y)
+    assert np.abs(channel_profile(y, 0.0, g, nu, H)).max() < 1e-3 * steady.max()
+    assert np.allclose(channel_profile(y, 50.0, g, nu, H), steady, atol=1e-12)
+    for t in (0.05, 0.3, 1.0):
+        u = channel_profile(y, t, g, nu, H)
+        assert u[0] == pytest.approx(0.0, abs=1e-12)
+        dy, dt = y[1] - y[0], 1e-5
+        above, below = channel_profile(np.array([H + dy, H - dy]), t, g, nu, H)
+        assert abs(above - below) < 1e-9  # du/dy = 0 at the surface: even about it
+        u_t = (channel_profile(y, t + dt, g, nu, H) - channel_profile(y, t - dt, g, nu, H)) / (
+            2 * dt)
+        u_yy = (u[2:] - 2 * u[1:-1] + u[:-2]) / dy**2
+        assert np.abs(u_t[1:-1] - nu * u_yy - g).max() < 1e-3 * g
+
+
+@pytest.mark.parametrize("gradient", [
+    pytest.param("symmetric", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): the flow reaches its steady profile too early, 9.8 % of the "
+        "surface speed ahead at t = 2 T (H/dx = 16; the same at H/dx = 32 and with WCSPH): "
+        "the symmetric pressure push gives the sheared lattice an elastic stiffness that "
+        "carries momentum faster than viscosity; the corrected push takes it to 3.0 %; see "
+        "docs/validation.md, \"Channel flow\""))),
+    "corrected"])
+def test_channel_flow_matches_the_series_solution(gradient):
+    """An open channel flow from rest in a periodic tank (no-slip floor, Morris'
+    Laplacian) follows the series solution within 5 % of its steady surface speed, at
+    every row and sample (measured with the corrected push: 3.0 %, at the steady surface)."""
+    res = channel_flow(**QUICK["channel_flow"], solver={"pressure_gradient": gradient})
+    assert res.error is None, res.error
+    assert len(res.sample_errors) == len(CHANNEL_SAMPLES)
+    assert res.profile[-1, -1] > 0.9 * res.speed  # it got going
+    assert res.max_error <= CHANNEL_TOL, res.sample_errors.round(4).tolist()
