@@ -15,7 +15,7 @@ from sph_gym.rigid import Body
 from sph_gym.scene import Solver
 from sph_gym.validation import (
     CHANNEL_SAMPLES,
-    CHANNEL_TOL,
+    FULL,
     QUICK,
     channel_flow,
     channel_profile,
@@ -224,4 +224,13 @@ def test_channel_flow_matches_the_series_solution(gradient):
     assert res.error is None, res.error
     assert len(res.sample_errors) == len(CHANNEL_SAMPLES)
     assert res.profile[-1, -1] > 0.9 * res.speed  # it got going
-    assert res.max_error <= CHANNEL_TOL, res.sample_errors.round(4).tolist()
+    assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
+
+
+@pytest.mark.slow
+def test_channel_flow_full_resolution():
+    """The channel flow at H/dx = 40 with the corrected push, within 5 % of the surface
+    speed everywhere."""
+    res = channel_flow(**FULL["channel_flow"], solver={"pressure_gradient": "corrected"})
+    assert res.error is None, res.error
+    assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
