@@ -84,7 +84,7 @@ def test_bundled_scene_by_name(tmp_path, monkeypatch, capsys):
                  "--quiet"])
     assert code == 0, capsys.readouterr().err
     assert (tmp_path / "out" / "hydrostatic" / "frames" / "frame_00000.npz").is_file()
-    assert {"dam_break", "hydrostatic", "obstacle"} <= set(bundled_scenes())
+    assert {"dam_break", "hydrostatic", "obstacle", "channel"} <= set(bundled_scenes())
 
 
 def test_bad_scene_exits_2_with_message(tiny, tmp_path, capsys):
