@@ -234,3 +234,18 @@ def test_channel_flow_full_resolution():
     res = channel_flow(**FULL["channel_flow"], solver={"pressure_gradient": "corrected"})
     assert res.error is None, res.error
     assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
+
+
+def test_fluid_is_kept_out_of_a_periodic_floor_across_the_ends():
+    """A fluid particle pushed into the floor is put back in front of it, at the period's
+    ends (over the floor's segment that runs across them) as in the middle."""
+    sim = Simulation(_channel())
+    target = sim.keep_out[0]
+    floor_y = float(sim.xb[:, 1].min())
+    low = np.argsort(sim.x[:, 1])[:3]
+    for i, x in zip(low, (1e-4, 0.4 - 1e-4, 0.2), strict=True):
+        sim.x[i] = (x, floor_y + 0.2 * target)
+        sim.v[i] = (0.0, -1.0)
+    assert sim._keep_out() == 3
+    assert np.allclose(sim.x[low, 1], floor_y + target)
+    assert np.allclose(sim.v[low, 1], 0.0)
