@@ -191,7 +191,7 @@ def main(argv=None) -> None:
         "viscosity + gravity": _best(lambda: non_pressure_acceleration(
             ff.start, ff.idx, ff.gw, fb.start, fb.idx, fb.gw, sim.x, sim.v, sim.xb, sim.vb,
             sim.V, sim.Vb, sim.rho_hat, gx, gy, sim.scene.fluid.viscosity, 0.0, sim.h, acc,
-            0.0, False, 0.0),
+            0.0, False, None),
             args.repeats),
     }
     work = {"neighbour lists (fluid and boundary)": (

@@ -77,7 +77,7 @@ def _wall_viscosity_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, Vb, mass, wa
             if k < first:
                 continue
             fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris,
-                                        0.0)  # bodies: not in periodic tanks
+                                        None)  # bodies: not in periodic tanks
             out[k, 0] -= mass * fx
             out[k, 1] -= mass * fy
 
@@ -298,7 +298,7 @@ KEEP_OUT_PASSES = 3  # corrections per particle and step (a concave corner takes
 def _segment_push(px, py, a, b, xb, target, lim, period):
     """Push (> 0, along the outward normal n) that takes point p to ``target`` in front of
     the sampled segment a -> b, if p lies over the segment between ``lim`` behind it and
-    ``target`` in front; else 0. ``period`` > 0: periodic in x."""
+    ``target`` in front; else 0. ``period`` (None: none): periodic in x."""
     ex, ey, length = _direction(xb, a, b, period)
     if length == 0.0:
         return 0.0, 0.0, 0.0

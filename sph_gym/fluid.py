@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from .jit import kernel
 from .neighbors import separation
@@ -168,8 +169,8 @@ def gradient_correction(ff_start, ff_idx, ff_gw, fb_start, x, V, rho_hat, L, per
     solid (docs/validation.md, "Standing waves: the cause"). L_i is the identity for
     particles with boundary neighbours (the wall models are calibrated with the plain
     gradient) and is blended to it at the free surface (CORRECTION_DENSITY) and where the
-    neighbourhood is far from isotropic (CORRECTION_DEVIATION). ``period`` > 0: periodic
-    in x."""
+    neighbourhood is far from isotropic (CORRECTION_DEVIATION). ``period`` (None: none):
+    periodic in x."""
     lo, hi = CORRECTION_DENSITY
     dev_full, dev_none = CORRECTION_DEVIATION
     for i in prange(L.shape[0]):
@@ -229,7 +230,7 @@ def non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     :func:`sph_gym.boundary.wall_viscosity_ratio`): the viscous term extended to the
     solids' particles, with their velocities and volumes (:func:`wall_viscous_force`),
         a_i += 8 wall_nu sum_k Vb_k (v_ik . x_ik) / (|x_ik|^2 + 0.01 h^2) gradW_ik
-    or Morris' form of it. ``period`` > 0: periodic in x (separations are nearest images).
+    or Morris' form of it. ``period`` (None: none): periodic in x (separations are nearest images).
     """
     n = x.shape[0]
     eps = 0.01 * h * h
@@ -281,8 +282,8 @@ def wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris, p
     """Fluid particle i's wall viscosity from solid particle k (slot s of the fb lists),
     per unit mass: ``8 wall_nu Vb_k (v_ik . x_ik) / (|x_ik|^2 + eps) gradW_ik``, or with
     ``morris`` ``2 wall_nu Vb_k (x_ik . gradW_ik) / (|x_ik|^2 + eps) v_ik``. Its reaction
-    on k is the negative of it times the fluid particle's mass. ``period`` > 0: periodic
-    in x."""
+    on k is the negative of it times the fluid particle's mass. ``period`` (None: none):
+    periodic in x."""
     dx = separation(x[i, 0], xb[k, 0], period)
     dy = x[i, 1] - xb[k, 1]
     vx = v[i, 0] - vb[k, 0]
@@ -321,6 +322,20 @@ def wrap_periodic(x, lox, period):
             x[i, 0] += period
         elif x[i, 0] >= hix:
             x[i, 0] -= period
+
+
+def wrap_if_periodic(x, lox, period):
+    """:func:`wrap_periodic` where there is a period (compiled code; ``period`` as
+    sph_gym.neighbors.period_arg gives it), nothing where it is None."""
+    if period is not None:
+        wrap_periodic(x, lox, period)
+
+
+@overload(wrap_if_periodic)
+def _wrap_if_periodic(x, lox, period):
+    if period is None or isinstance(period, (types.NoneType, types.Omitted)):
+        return lambda x, lox, period: None
+    return lambda x, lox, period: wrap_periodic(x, lox, period)
 
 
 @njit(cache=True)

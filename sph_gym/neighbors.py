@@ -8,7 +8,8 @@ every sum over neighbours is deterministic).
 A grid may be periodic in x (a tank without side walls, ``Tank.periodic``): its
 ``period`` is the tank's width, its cells tile that width exactly (a little wider than
 ``h``), the block of a point in the first or last column of cells takes in the column at
-the other end as well, and every separation is the nearest image, :func:`separation`.
+the other end as well, and every separation is the nearest image, :func:`separation`
+(compiled once with the period and once without: :func:`period_arg`).
 
 The traversal of the 3 x 3 block is written once, in :func:`_visit`. It is used by a
 counting pass and a filling pass that build a compressed (CSR) neighbour list holding,
@@ -25,7 +26,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from .jit import kernel
 from .kernels import cubic_sigma, cubic_w_dw
@@ -34,7 +36,8 @@ from .kernels import cubic_sigma, cubic_w_dw
 @dataclass
 class Grid:
     """A uniform grid over a rectangle ``lo .. lo + cell * shape``; cells of side ``cell``.
-    ``period`` > 0: periodic in x, ``period = cell * shape[0]`` (0: not periodic)."""
+    ``period`` > 0: periodic in x, ``period = cell * shape[0]`` (0: not periodic; the
+    compiled passes take it as :func:`period_arg`)."""
 
     lo: np.ndarray  # (2,)
     cell: float
@@ -65,12 +68,20 @@ class Grid:
 PERIODIC_MIN_CELLS = 3
 
 
-@njit(cache=True, inline="always")
+def period_arg(period: float):
+    """A period as the compiled passes take it: the float, or None where there is none
+    (period 0). The passes are compiled for each: with None, :func:`separation` is a plain
+    difference and :func:`wrap_column` -1, so a scene that is not periodic runs the code
+    it ran before periodic tanks, at its speed."""
+    return float(period) if period > 0.0 else None
+
+
 def separation(a, b, period):
-    """``a - b``, or along a periodic axis (``period`` > 0) its nearest image: the one
-    separation every pass uses, so that all of them see the same pair geometry."""
+    """``a - b``, or along a periodic axis (``period`` not None) its nearest image: the
+    one separation every pass uses, so that all of them see the same pair geometry. In
+    compiled code it is :func:`_separation`'s build for the period's type."""
     d = a - b
-    if period > 0.0:
+    if period is not None:
         if d > 0.5 * period:
             d -= period
         elif d < -0.5 * period:
@@ -78,16 +89,50 @@ def separation(a, b, period):
     return d
 
 
-@njit(cache=True, inline="always")
+def _no_period(period) -> bool:
+    return period is None or isinstance(period, (types.NoneType, types.Omitted))
+
+
+@overload(separation)
+def _separation(a, b, period):
+    if _no_period(period):
+        return lambda a, b, period: a - b
+
+    def periodic(a, b, period):
+        d = a - b
+        if d > 0.5 * period:
+            d -= period
+        elif d < -0.5 * period:
+            d += period
+        return d
+
+    return periodic
+
+
 def wrap_column(cx, nx, period):
     """The column of cells that a periodic grid's block around column ``cx`` takes in
-    from the other end (-1: none)."""
-    if period > 0.0:
+    from the other end (-1: none, and always without a period)."""
+    if period is not None:
         if cx == 0:
             return nx - 1
         if cx == nx - 1:
             return 0
     return -1
+
+
+@overload(wrap_column)
+def _wrap_column(cx, nx, period):
+    if _no_period(period):
+        return lambda cx, nx, period: -1
+
+    def periodic(cx, nx, period):
+        if cx == 0:
+            return nx - 1
+        if cx == nx - 1:
+            return 0
+        return -1
+
+    return periodic
 
 
 @dataclass
@@ -347,7 +392,8 @@ def find_neighbors(queries: np.ndarray, sources: np.ndarray, grid: Grid, h: floa
         binned = bin_points(sources, grid)
     cell_start, order = binned
     start, idx, w, gw = _build(queries, sources, cell_start, order, grid.lo[0], grid.lo[1],
-                               1.0 / grid.cell, grid.shape[0], grid.shape[1], grid.period, h)
+                               1.0 / grid.cell, grid.shape[0], grid.shape[1],
+                               period_arg(grid.period), h)
     return NeighborList(start=start, idx=idx, w=w, gw=gw)
 
 

@@ -222,9 +222,9 @@ CORNER_SIN = 1e-6
 
 
 @njit(cache=True, inline="always")
-def _direction(xb, i, j, period=0.0):
-    """Unit vector and distance from boundary particle i to j (``period`` > 0: periodic in
-    x, sph_gym.neighbors.separation)."""
+def _direction(xb, i, j, period=None):
+    """Unit vector and distance from boundary particle i to j (``period``: periodic in x,
+    sph_gym.neighbors.separation)."""
     ex = separation(xb[j, 0], xb[i, 0], period)
     ey = xb[j, 1] - xb[i, 1]
     length = math.sqrt(ex * ex + ey * ey)

@@ -55,6 +55,7 @@ from .neighbors import (
     bin_points,
     find_neighbors,
     neighbor_work,
+    period_arg,
     work_pairs_needed,
 )
 from .rigid import (
@@ -253,9 +254,9 @@ def _state_file(path) -> Path:
 
 def _grid_tuple(g: Grid) -> tuple:
     """A grid as the compiled step takes it: (lo x, lo y, 1 / cell, nx, ny, period in x or
-    0)."""
+    None: sph_gym.neighbors.period_arg)."""
     return (float(g.lo[0]), float(g.lo[1]), 1.0 / g.cell, int(g.shape[0]), int(g.shape[1]),
-            float(g.period))
+            period_arg(g.period))
 
 
 def _check_thickness(name: str, shape, sample: np.ndarray, spacing: float,
@@ -770,7 +771,7 @@ class Simulation:
                            self.mirror, self.rho_hat, self.alpha, self.n_neighbors)
         if self.corrected:
             gradient_correction(ff.start, ff.idx, ff.gw, fb.start, self.x, self.V, self.rho_hat,
-                                self.grad_correction, self.grid.period)
+                                self.grad_correction, period_arg(self.grid.period))
 
     def _diffusion_nu(self) -> float:
         """The viscosity that limits the explicit step: the fluid's, or the wall's if
@@ -812,7 +813,7 @@ class Simulation:
                                   self.v, self.xb, self.vb, self.V, self.Vb, self.rho_hat,
                                   gx, gy, s.fluid.viscosity, friction_nu,
                                   self.h, self.acc, self._wall_nu(), self._morris(),
-                                  self.grid.period)
+                                  period_arg(self.grid.period))
 
     def _time_step(self) -> float:
         """CFL: dt = cfl dx / v_max over fluid (after this step's forces) and boundary."""

@@ -40,7 +40,7 @@ from .fluid import (
     gradient_correction,
     kick,
     non_pressure_acceleration,
-    wrap_periodic,
+    wrap_if_periodic,
 )
 from .jit import kernel, serial
 from .neighbors import _build, _build_into, counting_sort, counting_sort_into
@@ -289,8 +289,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     for i in range(pressure.shape[0]):
         pressure[i] = kappa_impulse[i] * (rho0 * (rho_hat[i] * rho_hat[i]) / dt)
     drift(x, v, dt)
-    if grid[5] > 0.0:
-        wrap_periodic(x, grid[0], grid[5])
+    wrap_if_periodic(x, grid[0], grid[5])
     bad, cause, top = first_bad_particle(x, v, lo[0], lo[1], hi[0], hi[1], runaway * runaway)
     ok = bodies_ok(bodies, runaway, lo, hi) if n_bodies > 0 else True
     return dt, pressure_peak, p_it, p_err, div_it, div_err, bad, cause, top, ok
