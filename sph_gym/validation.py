@@ -1224,6 +1224,8 @@ class ChannelFlowResult:
     speed: float  # steady surface speed g H^2 / (2 nu), m/s
     force: float  # body force along the floor, m/s^2
     time_scale: float  # 4 H^2 / (pi^2 nu), s: the slowest mode's decay time
+    closed: bool  # plane Poiseuille flow between floor and lid (2 H apart), not open
+    vertical_gravity: float  # m/s^2, across the channel
     method: str
     pressure_gradient: str
     viscosity_model: str
@@ -1251,14 +1253,16 @@ class ChannelFlowResult:
         for f, e in zip(CHANNEL_SAMPLES, self.sample_errors, strict=False):
             rows.append(Measure(f"largest error of the profile at t = {f:g} T", 100.0 * e,
                                 "0", "reported", None, "% of U"))
-        rows.append(Measure("surface speed at the end, error", 100.0 * self.surface_error,
+        where = "centre line" if self.closed else "surface"
+        rows.append(Measure(f"speed at the {where} at the end, error", 100.0 * self.surface_error,
                             "0", "reported", None, "% of U"))
         return rows
 
 
 def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float = 0.05,
                  speed: float = 0.2, columns: int = 24, solver: dict | None = None,
-                 viscosity_model: str | None = "morris") -> ChannelFlowResult:
+                 viscosity_model: str | None = "morris", closed: bool = False,
+                 vertical_gravity: float = 9.81) -> ChannelFlowResult:
     """An open channel flow started from rest (:func:`channel_profile`): a periodic tank
     (``Tank.periodic``) ``columns`` spacings long, filled ``depth`` deep, with a no-slip
     floor (``Fluid.boundary_viscosity`` = the fluid's ``viscosity``) and a free surface;
@@ -1271,22 +1275,27 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
     It runs Morris' Laplacian (``viscosity_model``; None: the scene's default), whose shear
     viscosity on the lattice is the fluid's; Monaghan's has 0.65 of it for a shear along
     the rows, which is this flow (docs/validation.md, "The viscosity on a particle
-    lattice"). ``solver`` sets :class:`sph_gym.scene.Solver` fields."""
+    lattice"). ``solver`` sets :class:`sph_gym.scene.Solver` fields.
+
+    ``closed``: plane Poiseuille flow instead, between the floor and a lid ``2 depth``
+    apart, both no-slip, the channel full (no free surface: WCSPH, ``solver`` must say
+    so); its halves are the open channel's (the centre line has no shear), and
+    ``vertical_gravity`` (default 9.81 m/s^2 across the channel, downwards) may be 0."""
     H, nu, U = float(depth), float(viscosity), float(speed)
     if not (H > 0.0 and nu > 0.0 and U > 0.0 and columns >= 6):
         raise ValueError("the channel flow needs depth, viscosity and speed > 0 and "
                          f"columns >= 6, got {depth}, {viscosity}, {speed} and {columns}")
-    rows = int(round(H / spacing))
-    if abs(rows * spacing - H) > 1e-9 * H:
+    rows = int(round((2.0 if closed else 1.0) * H / spacing))
+    if abs(rows * spacing - (2.0 if closed else 1.0) * H) > 1e-9 * H:
         raise ValueError(f"the channel's depth ({H:g} m) must be a whole number of spacings "
                          f"({spacing:g} m)")
     force = 2.0 * nu * U / (H * H)
     width = columns * spacing
-    g = 9.81
-    scene = Scene(spacing=spacing, gravity=(force, -g), solver=Solver(**(solver or {})),
+    scene = Scene(spacing=spacing, gravity=(force, -float(vertical_gravity)),
+                  solver=Solver(**(solver or {})),
                   tank=Tank(lo=(0.0, 0.0), hi=(width, 2.0 * H), periodic=True,
-                            closed_top=False),
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, H))])
+                            closed_top=closed),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, 2.0 * H if closed else H))])
     scene.fluid.viscosity = nu
     scene.fluid.boundary_viscosity = nu
     if viscosity_model is not None:
@@ -1294,7 +1303,9 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
     sim = Simulation(scene)
     tv = 4.0 * H * H / (math.pi**2 * nu)
     res = ChannelFlowResult(spacing=spacing, depth=H, width=width, viscosity=nu, speed=U,
-                            force=force, time_scale=tv, method=scene.solver.method,
+                            force=force, time_scale=tv, closed=bool(closed),
+                            vertical_gravity=float(vertical_gravity),
+                            method=scene.solver.method,
                             pressure_gradient=scene.solver.pressure_gradient,
                             viscosity_model=scene.fluid.viscosity_model,
                             boundary_pressure=scene.solver.boundary_pressure,
@@ -1313,7 +1324,8 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
             times.append(sim.time)
             ys.append(ym)
             profiles.append(um)
-            exacts.append(channel_profile(ym, sim.time, force, nu, H))
+            # a closed channel's upper half mirrors its lower one
+            exacts.append(channel_profile(np.minimum(ym, 2.0 * H - ym), sim.time, force, nu, H))
     if res.error is not None:
         return res
     res.time = np.array(times)
@@ -1322,7 +1334,8 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
     err = np.abs(res.profile - res.exact) / U
     res.sample_errors = err.max(axis=1)
     res.max_error = float(err.max())
-    res.surface_error = float((res.profile[-1, -1] - res.exact[-1, -1]) / U)
+    top = rows // 2 if closed else -1  # the surface, or the centre line
+    res.surface_error = float((res.profile[-1, top] - res.exact[-1, top]) / U)
     return res
 
 
@@ -1334,17 +1347,19 @@ def plot_channel_flow(res: ChannelFlowResult, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    yy = np.linspace(0.0, res.depth, 100)
+    yy = np.linspace(0.0, (2.0 if res.closed else 1.0) * res.depth, 200)
+    half = np.minimum(yy, 2.0 * res.depth - yy)
     for k, t in enumerate(res.time):
         c = f"C{k}"
-        ax.plot(channel_profile(yy, float(t), res.force, res.viscosity, res.depth) / res.speed,
+        ax.plot(channel_profile(half, float(t), res.force, res.viscosity, res.depth) / res.speed,
                 yy / res.depth, "-", color=c, lw=1)
         ax.plot(res.profile[k] / res.speed, res.y / res.depth, "o", ms=3, color=c,
                 label=f"t = {t / res.time_scale:.2g} T")
     ax.plot([], [], "-", color="k", lw=1, label="series solution")
     ax.set_xlabel("u / U (U: the steady surface speed)")
     ax.set_ylabel("y / H")
-    ax.set_title(f"channel flow, {res.method.upper()}, {res.pressure_gradient} push, "
+    ax.set_title(f"{'plane Poiseuille' if res.closed else 'channel'} flow, "
+                 f"{res.method.upper()}, {res.pressure_gradient} push, "
                  f"H/dx = {res.depth / res.spacing:g}: largest error "
                  f"{100 * res.max_error:.1f} % of U" + (" (diverged)" if res.error else ""),
                  fontsize=9)

@@ -227,6 +227,21 @@ def test_channel_flow_matches_the_series_solution(gradient):
     assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
 
 
+def test_plane_poiseuille_flow_without_hydrostatic_pressure():
+    """Plane Poiseuille flow from rest in a closed periodic channel (WCSPH, no-slip floor
+    and lid, no gravity across the channel) follows the series within 5 % of its centre
+    speed with the default push (measured 1.7 % up to t = 2 T, 3.9 % at 4 T): the lid, the
+    confined fluid and the viscosity across the period's ends. Without hydrostatic
+    pressure the lattice has no shear stiffness to speak of; with gravity across the
+    channel the same flow is 5.4 % ahead at t = 2 T (docs/validation.md, "Channel
+    flow")."""
+    res = channel_flow(**QUICK["channel_flow"], depth=0.1, closed=True, vertical_gravity=0.0,
+                       solver={"method": "wcsph"})
+    assert res.error is None, res.error
+    assert res.profile[-1].max() > 0.9 * res.speed
+    assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
+
+
 @pytest.mark.slow
 def test_channel_flow_full_resolution():
     """The channel flow at H/dx = 40 with the corrected push, within 5 % of the surface
