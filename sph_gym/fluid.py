@@ -333,7 +333,7 @@ def wrap_if_periodic(x, lox, period):
 
 @overload(wrap_if_periodic)
 def _wrap_if_periodic(x, lox, period):
-    if period is None or isinstance(period, (types.NoneType, types.Omitted)):
+    if isinstance(period, (types.NoneType, types.Omitted)):
         return lambda x, lox, period: None
     return lambda x, lox, period: wrap_periodic(x, lox, period)
 

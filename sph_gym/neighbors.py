@@ -76,63 +76,58 @@ def period_arg(period: float):
     return float(period) if period > 0.0 else None
 
 
-def separation(a, b, period):
-    """``a - b``, or along a periodic axis (``period`` not None) its nearest image: the
-    one separation every pass uses, so that all of them see the same pair geometry. In
-    compiled code it is :func:`_separation`'s build for the period's type."""
-    d = a - b
-    if period is not None:
-        if d > 0.5 * period:
-            d -= period
-        elif d < -0.5 * period:
-            d += period
+def _nearest_image(d, period):
+    """The nearest image of a separation ``d`` along an axis of period ``period``."""
+    if d > 0.5 * period:
+        d -= period
+    elif d < -0.5 * period:
+        d += period
     return d
 
 
+def _end_column(cx, nx):
+    """The column at the other end of a periodic grid next to column ``cx`` (-1: none)."""
+    if cx == 0:
+        return nx - 1
+    if cx == nx - 1:
+        return 0
+    return -1
+
+
+_nearest_image_c = njit(cache=True)(_nearest_image)
+_end_column_c = njit(cache=True)(_end_column)
+
+
+def separation(a, b, period):
+    """``a - b``, or along a periodic axis (``period`` not None) its nearest image: the
+    one separation every pass uses, so that all of them see the same pair geometry.
+    Compiled code gets a build for the period's type (:func:`_separation`)."""
+    return a - b if period is None else _nearest_image(a - b, period)
+
+
+def wrap_column(cx, nx, period):
+    """The column of cells that a periodic grid's block around column ``cx`` takes in
+    from the other end (-1: none, and always without a period). Compiled code gets a
+    build for the period's type."""
+    return -1 if period is None else _end_column(cx, nx)
+
+
 def _no_period(period) -> bool:
-    return period is None or isinstance(period, (types.NoneType, types.Omitted))
+    return isinstance(period, (types.NoneType, types.Omitted))
 
 
 @overload(separation)
 def _separation(a, b, period):
     if _no_period(period):
         return lambda a, b, period: a - b
-
-    def periodic(a, b, period):
-        d = a - b
-        if d > 0.5 * period:
-            d -= period
-        elif d < -0.5 * period:
-            d += period
-        return d
-
-    return periodic
-
-
-def wrap_column(cx, nx, period):
-    """The column of cells that a periodic grid's block around column ``cx`` takes in
-    from the other end (-1: none, and always without a period)."""
-    if period is not None:
-        if cx == 0:
-            return nx - 1
-        if cx == nx - 1:
-            return 0
-    return -1
+    return lambda a, b, period: _nearest_image_c(a - b, period)
 
 
 @overload(wrap_column)
 def _wrap_column(cx, nx, period):
     if _no_period(period):
         return lambda cx, nx, period: -1
-
-    def periodic(cx, nx, period):
-        if cx == 0:
-            return nx - 1
-        if cx == nx - 1:
-            return 0
-        return -1
-
-    return periodic
+    return lambda cx, nx, period: _end_column_c(cx, nx)
 
 
 @dataclass
