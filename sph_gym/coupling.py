@@ -40,16 +40,17 @@ def pressure_reaction(fb_start, fb_idx, fb_gw, Vb, mass, mirror, kappa_impulse, 
 
 @njit(cache=True)
 def friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass, friction_nu,
-                      h, first, out, wall_nu, morris):
+                      h, first, out, wall_nu, morris, period):
     """Force of Akinci boundary friction (eqs. 11-12) on boundary particles ``k >= first``:
     F_k += m_i Vb_k Pi_ik gradW_ik, the reaction of the fluid's
     a_i -= Vb_k Pi_ik gradW_ik in sph_gym.fluid.non_pressure_acceleration; then the
     reaction of its wall viscosity (``wall_nu``, Morris' form with ``morris``), F_k -= m_i
-    a_ik with a_ik of sph_gym.fluid.wall_viscous_force."""
+    a_ik with a_ik of sph_gym.fluid.wall_viscous_force. ``period``: periodic in x (None:
+    not)."""
     eps = 0.01 * h * h
     if wall_nu > 0.0:
         _wall_viscosity_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, Vb, mass, wall_nu, eps,
-                                 first, out, morris)
+                                 first, out, morris, period)
     if friction_nu <= 0.0:
         return
     for i in range(fb_start.shape[0] - 1):
@@ -58,7 +59,7 @@ def friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass, 
             k = fb_idx[s]
             if k < first:
                 continue
-            dx = x[i, 0] - xb[k, 0]
+            dx = separation(x[i, 0], xb[k, 0], period)
             dy = x[i, 1] - xb[k, 1]
             vr = (v[i, 0] - vb[k, 0]) * dx + (v[i, 1] - vb[k, 1]) * dy
             if vr < 0.0:
@@ -70,14 +71,14 @@ def friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass, 
 
 @njit(cache=True)
 def _wall_viscosity_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, Vb, mass, wall_nu, eps,
-                             first, out, morris):
+                             first, out, morris, period):
     for i in range(fb_start.shape[0] - 1):
         for s in range(fb_start[i], fb_start[i + 1]):
             k = fb_idx[s]
             if k < first:
                 continue
             fx, fy = wall_viscous_force(x, v, xb, vb, Vb, fb_gw, wall_nu, eps, i, s, k, morris,
-                                        None)  # bodies: not in periodic tanks
+                                        period)
             out[k, 0] -= mass * fx
             out[k, 1] -= mass * fy
 
@@ -416,7 +417,7 @@ def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
     if n == 0 or xb.shape[0] == 0:
         return 0, False
     lox, loy, inv_cell, nx, ny, period = grid
-    cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny)
+    cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny, period)
     sorted_xb = sorted_points(xb, order)
     r2max = radius * radius
     flag = np.empty(n, dtype=np.int8)
@@ -439,7 +440,7 @@ def keep_fluid_out(x, v, mass, xb, nxt, prv, body_of, pos, vel, omega, inv_mass,
             b = body_of[k]
             sx, sy, rx, ry = 0.0, 0.0, 0.0, 0.0
             if b >= 0:  # the solid's velocity where the particle touches it
-                rx = x[i, 0] - pos[b, 0]
+                rx = separation(x[i, 0], pos[b, 0], period)
                 ry = x[i, 1] - pos[b, 1]
                 sx = vel[b, 0] - omega[b] * ry
                 sy = vel[b, 1] + omega[b] * rx

@@ -140,9 +140,33 @@ class NeighborList:
     gw: np.ndarray  # (nnz, 2) grad_i W_ij
 
 
+def _wrapped_offset(u, period):
+    """``u`` brought into ``[0, period)``."""
+    if u < 0.0 or u >= period:
+        u -= period * math.floor(u / period)
+    return u
+
+
+_wrapped_offset_c = njit(cache=True)(_wrapped_offset)
+
+
+def offset_in_period(u, period):
+    """An x offset from the grid's left edge, brought into the period where there is one
+    (compiled code gets a build for the period's type): a solid's particles may lie past
+    a periodic grid's ends, and are binned where their image inside lies."""
+    return u if period is None else _wrapped_offset(u, period)
+
+
+@overload(offset_in_period)
+def _offset_in_period(u, period):
+    if _no_period(period):
+        return lambda u, period: u
+    return lambda u, period: _wrapped_offset_c(u, period)
+
+
 @njit(cache=True)
-def _cell_of(x, y, lox, loy, inv_cell, nx, ny):
-    cx = int(math.floor((x - lox) * inv_cell))
+def _cell_of(x, y, lox, loy, inv_cell, nx, ny, period):
+    cx = int(math.floor(offset_in_period(x - lox, period) * inv_cell))
     cy = int(math.floor((y - loy) * inv_cell))
     cx = min(max(cx, 0), nx - 1)
     cy = min(max(cy, 0), ny - 1)
@@ -157,7 +181,7 @@ def block_of(x, y, lox, loy, inv_cell, nx, ny, period):
     the column a periodic grid adds from its other end (:func:`wrap_column`, -1: none),
     whose points in a row are ``cell_start[gy * nx + cw] : cell_start[gy * nx + cw + 1]``.
     Use :func:`block_run` to walk them."""
-    cx, cy = _cell_of(x, y, lox, loy, inv_cell, nx, ny)
+    cx, cy = _cell_of(x, y, lox, loy, inv_cell, nx, ny, period)
     return (max(cy - 1, 0), min(cy + 2, ny), max(cx - 1, 0), min(cx + 2, nx),
             wrap_column(cx, nx, period))
 
@@ -191,19 +215,19 @@ def sorted_points_into(xs, order, out):
 
 
 @njit(cache=True)
-def counting_sort(xs, lox, loy, inv_cell, nx, ny):
+def counting_sort(xs, lox, loy, inv_cell, nx, ny, period):
     """Bin points into cells. Returns ``(cell_start, order)``: the points of cell ``c``
     (row-major, ``c = cy * nx + cx``) are ``order[cell_start[c]:cell_start[c+1]]``."""
     n = xs.shape[0]
     cell_of = np.empty(n, dtype=np.int64)
     counts = np.empty(nx * ny + 1, dtype=np.int64)
     order = np.empty(n, dtype=np.int64)
-    counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, counts, order)
+    counting_sort_into(xs, lox, loy, inv_cell, nx, ny, period, cell_of, counts, order)
     return counts, order
 
 
 @njit(cache=True)
-def counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, counts, order):
+def counting_sort_into(xs, lox, loy, inv_cell, nx, ny, period, cell_of, counts, order):
     """:func:`counting_sort` into given arrays (a step's workspace, :func:`neighbor_work`):
     ``cell_of`` and ``order`` of ``len(xs)``, ``counts`` of ``nx * ny + 1`` (int64).
     ``counts`` ends as ``cell_start``."""
@@ -211,7 +235,7 @@ def counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, counts, order):
     ncell = nx * ny
     counts[:] = 0
     for i in range(n):
-        cx, cy = _cell_of(xs[i, 0], xs[i, 1], lox, loy, inv_cell, nx, ny)
+        cx, cy = _cell_of(xs[i, 0], xs[i, 1], lox, loy, inv_cell, nx, ny, period)
         c = cy * nx + cx
         cell_of[i] = c
         counts[c + 1] += 1
@@ -395,7 +419,7 @@ def find_neighbors(queries: np.ndarray, sources: np.ndarray, grid: Grid, h: floa
 def bin_points(points: np.ndarray, grid: Grid):
     """Counting sort of ``points`` into ``grid``: ``(cell_start, order)``."""
     return counting_sort(points, grid.lo[0], grid.lo[1], 1.0 / grid.cell,
-                         grid.shape[0], grid.shape[1])
+                         grid.shape[0], grid.shape[1], period_arg(grid.period))
 
 
 def brute_force_neighbors(queries: np.ndarray, sources: np.ndarray, h: float,

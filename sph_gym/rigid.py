@@ -234,18 +234,18 @@ def _direction(xb, i, j, period=None):
 
 
 @njit(cache=True, inline="always")
-def _is_corner(k, xb, nxt, prv):
+def _is_corner(k, xb, nxt, prv, period):
     """Particle k is a convex corner of its contour (a left turn, the solid being on the
     left), an end of an open contour, or alone."""
     if nxt[k] < 0 or prv[k] < 0:
         return True
-    ix, iy, _ = _direction(xb, prv[k], k)
-    ox, oy, _ = _direction(xb, k, nxt[k])
+    ix, iy, _ = _direction(xb, prv[k], k, period)
+    ox, oy, _ = _direction(xb, k, nxt[k], period)
     return ix * oy - iy * ox > CORNER_SIN
 
 
 @njit(cache=True)
-def surface_separation(p, s, xb, nxt, prv, d0, reach):
+def surface_separation(p, s, xb, nxt, prv, d0, reach, period):
     """Separation of boundary particle ``p`` from the sampled surface of another solid at
     its particle ``s``: ``(found, nx, ny, d)``, with ``n`` the unit normal out of that
     solid's surface and ``d`` the distance along it, for ``d < reach`` (``reach >= d0``,
@@ -273,12 +273,13 @@ def surface_separation(p, s, xb, nxt, prv, d0, reach):
     * a concave corner owns nothing: its two segments cover the points in front of them.
 
     Points more than d0 behind a segment (``d <= -d0``) are left to the other sides of the
-    solid: a thin solid's far side must not pull a particle through its near side."""
-    rx = xb[p, 0] - xb[s, 0]
+    solid: a thin solid's far side must not pull a particle through its near side.
+    ``period``: periodic in x (sph_gym.neighbors.separation; None: not)."""
+    rx = separation(xb[p, 0], xb[s, 0], period)
     ry = xb[p, 1] - xb[s, 1]
     j = nxt[s]
     if j >= 0:
-        ex, ey, length = _direction(xb, s, j)
+        ex, ey, length = _direction(xb, s, j, period)
         along = rx * ex + ry * ey
         if length > 0.0 and 0.0 <= along <= length:
             nx = ey
@@ -289,10 +290,10 @@ def surface_separation(p, s, xb, nxt, prv, d0, reach):
             return False, 0.0, 0.0, 0.0
     i = prv[s]
     if i >= 0:
-        ex, ey, _ = _direction(xb, i, s)
+        ex, ey, _ = _direction(xb, i, s, period)
         if rx * ex + ry * ey <= 0.0:  # in front of the incoming segment
             return False, 0.0, 0.0, 0.0
-    if not (_is_corner(s, xb, nxt, prv) and _is_corner(p, xb, nxt, prv)):
+    if not (_is_corner(s, xb, nxt, prv, period) and _is_corner(p, xb, nxt, prv, period)):
         return False, 0.0, 0.0, 0.0
     d = math.sqrt(rx * rx + ry * ry)
     if d >= reach or d < 1e-12:
@@ -301,11 +302,11 @@ def surface_separation(p, s, xb, nxt, prv, d0, reach):
 
 
 @njit(cache=True)
-def contact_constraints(pa, pb, xb, nxt, prv, d0, reach):
+def contact_constraints(pa, pb, xb, nxt, prv, d0, reach, period):
     """The contacts of candidate pairs (pa[c], pb[c]) of particles of two solids:
     :func:`surface_separation` of pa[c] from pb[c]'s solid and of pb[c] from pa[c]'s, in
     pair order. Returns (point, surface, normal, separation) of those closer than
-    ``reach``."""
+    ``reach``. ``period``: periodic in x (None: not)."""
     nc = pa.shape[0]
     point = np.empty(2 * nc, dtype=np.int64)
     surface = np.empty(2 * nc, dtype=np.int64)
@@ -316,7 +317,7 @@ def contact_constraints(pa, pb, xb, nxt, prv, d0, reach):
         for way in range(2):
             p = pa[c] if way == 0 else pb[c]
             s = pb[c] if way == 0 else pa[c]
-            found, nx, ny, d = surface_separation(p, s, xb, nxt, prv, d0, reach)
+            found, nx, ny, d = surface_separation(p, s, xb, nxt, prv, d0, reach, period)
             if found:
                 point[m] = p
                 surface[m] = s
@@ -328,22 +329,22 @@ def contact_constraints(pa, pb, xb, nxt, prv, d0, reach):
 
 
 @njit(cache=True, inline="always")
-def _point_velocity(x, y, b, pos, vel, omega):
+def _point_velocity(x, y, b, pos, vel, omega, period):
     """Velocity of body b at the world point (x, y), and the lever (x, y) - x_cm; zero for
     a static wall (b = -1)."""
     if b < 0:
         return 0.0, 0.0, 0.0, 0.0
-    rx = x - pos[b, 0]
+    rx = separation(x, pos[b, 0], period)
     ry = y - pos[b, 1]
     return vel[b, 0] - omega[b] * ry, vel[b, 1] + omega[b] * rx, rx, ry
 
 
 @njit(cache=True, inline="always")
-def _push(b, x, y, px, py, pos, vel, omega, inv_mass, inv_inertia):
+def _push(b, x, y, px, py, pos, vel, omega, inv_mass, inv_inertia, period):
     """Impulse p on body b (none for a static wall, b = -1) at the world point (x, y)."""
     if b < 0:
         return
-    rx = x - pos[b, 0]
+    rx = separation(x, pos[b, 0], period)
     ry = y - pos[b, 1]
     vel[b, 0] += inv_mass[b] * px
     vel[b, 1] += inv_mass[b] * py
@@ -378,7 +379,7 @@ CONTACT_TOLERANCE = 1e-6
 
 @njit(cache=True)
 def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
-                     inv_inertia, friction, d0, dt, iterations, bias):
+                     inv_inertia, friction, d0, dt, iterations, bias, period):
     """Sequential impulses (Catto 2005) on the contacts of :func:`contact_constraints`:
     particle point[c] at separation sep[c] < d0 from the surface of surface[c]'s solid,
     along that surface's outward normal normal[c].
@@ -414,8 +415,8 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
             x = xb[point[c], 0] - 0.5 * sep[c] * nx
             y = xb[point[c], 1] - 0.5 * sep[c] * ny
             # normal impulse
-            vax, vay, rax, ray = _point_velocity(x, y, a, pos, vel, omega)
-            vbx, vby, rbx, rby = _point_velocity(x, y, b, pos, vel, omega)
+            vax, vay, rax, ray = _point_velocity(x, y, a, pos, vel, omega, period)
+            vbx, vby, rbx, rby = _point_velocity(x, y, b, pos, vel, omega, period)
             kn = _eff_inv_mass(a, rax, ray, b, rbx, rby, nx, ny, inv_mass, inv_inertia)
             if kn <= 0.0:
                 continue
@@ -427,13 +428,13 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
             dj = jn[c] - old
             change = max(change, abs(dj))
             top = max(top, jn[c])
-            _push(a, x, y, dj * nx, dj * ny, pos, vel, omega, inv_mass, inv_inertia)
-            _push(b, x, y, -dj * nx, -dj * ny, pos, vel, omega, inv_mass, inv_inertia)
+            _push(a, x, y, dj * nx, dj * ny, pos, vel, omega, inv_mass, inv_inertia, period)
+            _push(b, x, y, -dj * nx, -dj * ny, pos, vel, omega, inv_mass, inv_inertia, period)
             # friction impulse, bounded by the normal one
             tx = -ny
             ty = nx
-            vax, vay, rax, ray = _point_velocity(x, y, a, pos, vel, omega)
-            vbx, vby, rbx, rby = _point_velocity(x, y, b, pos, vel, omega)
+            vax, vay, rax, ray = _point_velocity(x, y, a, pos, vel, omega, period)
+            vbx, vby, rbx, rby = _point_velocity(x, y, b, pos, vel, omega, period)
             kt = _eff_inv_mass(a, rax, ray, b, rbx, rby, tx, ty, inv_mass, inv_inertia)
             vt = (vax - vbx) * tx + (vay - vby) * ty
             if a < 0:
@@ -446,8 +447,8 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
             jt[c] = min(max(old - vt / kt, -mu * jn[c]), mu * jn[c])
             dj = jt[c] - old
             change = max(change, abs(dj))
-            _push(a, x, y, dj * tx, dj * ty, pos, vel, omega, inv_mass, inv_inertia)
-            _push(b, x, y, -dj * tx, -dj * ty, pos, vel, omega, inv_mass, inv_inertia)
+            _push(a, x, y, dj * tx, dj * ty, pos, vel, omega, inv_mass, inv_inertia, period)
+            _push(b, x, y, -dj * tx, -dj * ty, pos, vel, omega, inv_mass, inv_inertia, period)
         if change <= CONTACT_TOLERANCE * top:
             break
     return jn

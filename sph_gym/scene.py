@@ -491,12 +491,8 @@ class Scene:
 
     # ---- validation -------------------------------------------------------------------
     def _check_periodic(self) -> None:
-        """A periodic tank (``tank.periodic``): what it allows."""
+        """A periodic tank (``tank.periodic``): what it needs."""
         width = self.period
-        if self.solids or self.bodies:
-            raise SceneError("tank.periodic: a periodic tank takes fluid only; solids and "
-                             f"bodies are not supported in it (this scene has "
-                             f"{len(self.solids)} solid(s) and {len(self.bodies)} body(ies))")
         cells = width / self.spacing
         if abs(cells - round(cells)) > 1e-6 * cells:
             raise SceneError(f"tank.periodic: the tank's width ({width:g} m) must be a whole "
@@ -624,6 +620,8 @@ class Scene:
                 out = np.maximum(lo - pts, pts - hi)
                 if not self.tank.closed_top:
                     out[:, 1] = lo[1] - pts[:, 1]  # an open tank has no top
+                if self.tank.periodic:
+                    out[:, 0] = -np.inf  # nor side walls
                 depth = float(np.max(out))
                 if depth > tol:
                     raise SceneError(

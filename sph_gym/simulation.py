@@ -56,6 +56,7 @@ from .neighbors import (
     find_neighbors,
     neighbor_work,
     period_arg,
+    separation,
     work_pairs_needed,
 )
 from .rigid import (
@@ -346,8 +347,11 @@ class Simulation:
         x = np.concatenate(xs)
         v = np.concatenate(vs)
         keep = np.ones(len(x), dtype=bool)
+        images = [0.0] if self.period == 0.0 else [0.0, -self.period, self.period]
         for shape in outlines + list(s.bodies):
-            keep &= ~shape.contains(x, margin=0.5 * dx - 1e-9 * dx)
+            for shift in images:  # a solid straddling a periodic tank's ends
+                keep &= ~shape.contains(x + np.array([shift, 0.0]),
+                                        margin=0.5 * dx - 1e-9 * dx)
         if s.tank is not None:
             lo, hi = np.asarray(s.tank.lo), np.asarray(s.tank.hi)
             keep &= np.all((x > lo + 1e-9 * dx) & (x < hi - 1e-9 * dx), axis=1)
@@ -387,9 +391,18 @@ class Simulation:
         self.contact_iterations = int(math.ceil(CONTACT_ITERATIONS * dx / sampling - 1e-9))
         self.contact_reach = (1.0 + CONTACT_MARGIN) * self.contact_distance
         self.contact_radius = math.sqrt(self.contact_reach**2 + dx * dx) * (1.0 + 1e-9)
-        self._contact_grid = self.grid if self.contact_radius <= self.h else Grid.covering(
-            lo - self.contact_radius, hi + self.contact_radius, self.contact_radius)
-        bad = np.any((self.xb < lo) | (self.xb > hi), axis=1)
+        r = self.contact_radius
+        if r <= self.h:
+            self._contact_grid = self.grid
+        elif self.period > 0.0:
+            self._contact_grid = Grid.covering((lo[0], lo[1] - r), (hi[0], hi[1] + r), r,
+                                               period=self.period)
+        else:
+            self._contact_grid = Grid.covering(lo - r, hi + r, r)
+        outside = (self.xb < lo) | (self.xb > hi)
+        if self.period > 0.0:  # a solid may straddle a periodic tank's ends
+            outside[:, 0] = False
+        bad = np.any(outside, axis=1)
         if np.any(bad):
             raise ValueError(f"{int(bad.sum())} boundary particles lie outside the domain "
                              f"{lo.tolist()}..{hi.tolist()}: enlarge domain_lo/domain_hi")
@@ -435,6 +448,9 @@ class Simulation:
         if s.tank is not None and not s.solids:
             self._tank_particles_box = (np.asarray(s.tank.lo, float) - offset,
                                         np.asarray(s.tank.hi, float) + offset)
+            if self.period > 0.0:  # no side walls
+                self._tank_particles_box[0][0] = -np.inf
+                self._tank_particles_box[1][0] = np.inf
         if s.solver.method == "dfsph":
             self._check_free_surface()
         self._wall_nu()  # a boundary_offset that leaves no room for the wall viscosity
@@ -652,6 +668,8 @@ class Simulation:
         self._contacts(dt)
         self.body_pos[dyn] += dt * self.body_vel[dyn]
         self.body_angle[dyn] += dt * self.body_omega[dyn]
+        if self.period > 0.0:  # as the compiled step: a centre past an end comes back
+            wrap_periodic(self.body_pos, float(self.grid.lo[0]), self.period)
 
     def _contacts(self, dt: float) -> None:
         """Body-wall and body-body contacts where two solids' sampled surfaces are closer
@@ -677,15 +695,16 @@ class Simulation:
         pa, pb = np.ascontiguousarray(pa[other]), np.ascontiguousarray(pb[other])
         if len(pa) == 0:
             return
+        period = period_arg(self.period)
         point, surface, normal, sep = contact_constraints(pa, pb, self.xb, self.boundary_next,
                                                           self.boundary_prev, d0,
-                                                          self.contact_reach)
+                                                          self.contact_reach, period)
         if len(point) == 0:
             return
         contact_impulses(point, surface, normal, sep, self.body_of, self.xb, self.body_pos,
                          self.body_vel, self.body_omega, self.body_inv_mass,
                          self.body_inv_inertia, self.body_friction, d0, dt,
-                         self.contact_iterations, CONTACT_BIAS)
+                         self.contact_iterations, CONTACT_BIAS, period)
 
     def _may_touch(self, d0: float) -> bool:
         """False when no dynamic body's particles can be within ``d0`` of another solid's
@@ -701,7 +720,10 @@ class Simulation:
             if np.any(pos[b] - rad[b] - lo <= d0) or np.any(hi - pos[b] - rad[b] <= d0):
                 return True
             for c in range(self.n_bodies):
-                if c != b and math.hypot(*(pos[b] - pos[c])) <= rad[b] + rad[c] + d0:
+                d = pos[b] - pos[c]
+                if self.period > 0.0:
+                    d[0] = separation(float(pos[b, 0]), float(pos[c, 0]), self.period)
+                if c != b and math.hypot(*d) <= rad[b] + rad[c] + d0:
                     return True
         return False
 
@@ -1033,7 +1055,7 @@ class Simulation:
             friction_reaction(self.fb.start, self.fb.idx, self.fb.gw, self.x, self.v, self.xb,
                               self.vb, self.rho_hat, self.Vb, self.mass, self._friction_nu(),
                               self.h, self.first_body_particle, friction, self._wall_nu(),
-                              self._morris())
+                              self._morris(), period_arg(self.period))
         dt = self._time_step()
         kick(self.v, self.acc, dt)
         strong = self.solver.couples_bodies

@@ -43,7 +43,7 @@ from .fluid import (
     wrap_if_periodic,
 )
 from .jit import kernel, serial
-from .neighbors import _build, _build_into, counting_sort, counting_sort_into
+from .neighbors import _build, _build_into, counting_sort, counting_sort_into, separation
 from .rigid import (
     DYNAMIC,
     contact_constraints,
@@ -111,9 +111,9 @@ def kick_bodies(dt, impulse, gx, gy, bnd, bodies):
 
 
 @njit(cache=True)
-def may_touch(pos, radius, kind, d0, box):
+def may_touch(pos, radius, kind, d0, box, period):
     """Simulation._may_touch; ``box`` = (has_box, lox, loy, hix, hiy) of the tank's
-    particles."""
+    particles (a periodic tank's x range is unbounded); ``period``: periodic in x."""
     if box[0] == 0.0:
         return True
     for b in range(pos.shape[0]):
@@ -123,8 +123,8 @@ def may_touch(pos, radius, kind, d0, box):
                 or box[3] - pos[b, 0] - radius[b] <= d0 or box[4] - pos[b, 1] - radius[b] <= d0):
             return True
         for c in range(pos.shape[0]):
-            if c != b and math.hypot(pos[b, 0] - pos[c, 0], pos[b, 1] - pos[c, 1]) \
-                    <= radius[b] + radius[c] + d0:
+            if c != b and math.hypot(separation(pos[b, 0], pos[c, 0], period),
+                                     pos[b, 1] - pos[c, 1]) <= radius[b] + radius[c] + d0:
                 return True
     return False
 
@@ -137,7 +137,8 @@ def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box):
      prv) = bnd
     (pos, angle, vel, omega, inv_mass, inv_inertia, kind, friction, force, force_point,
      torque, body_radius, J_step, L_step) = bodies
-    if dynamic_particles.shape[0] == 0 or not may_touch(pos, body_radius, kind, radius, box):
+    if dynamic_particles.shape[0] == 0 or not may_touch(pos, body_radius, kind, radius, box,
+                                                        cgrid[5]):
         return
     nq = dynamic_particles.shape[0]
     q = np.empty((nq, 2))
@@ -145,7 +146,7 @@ def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box):
         q[a, 0] = xb[dynamic_particles[a], 0]
         q[a, 1] = xb[dynamic_particles[a], 1]
     lox, loy, inv_cell, nx, ny, period = cgrid
-    cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny)
+    cell_start, order = counting_sort(xb, lox, loy, inv_cell, nx, ny, period)
     start, idx, _, _ = _build(q, xb, cell_start, order, lox, loy, inv_cell, nx, ny, period,
                               radius)
     pa = np.empty(idx.shape[0], dtype=np.int64)
@@ -164,11 +165,11 @@ def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box):
     if nc == 0:
         return
     point, surface, normal, sep = contact_constraints(pa[:nc], pb[:nc], xb, nxt, prv, d0,
-                                                      reach)
+                                                      reach, period)
     if point.shape[0] == 0:
         return
     contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
-                     inv_inertia, friction, d0, dt, iterations, bias)
+                     inv_inertia, friction, d0, dt, iterations, bias, period)
 
 
 @njit(cache=True)
@@ -195,7 +196,7 @@ def _neighbors(xq, xs, grid, h, work):
     in the workspace ``work``: ``(start, idx, w, gw)``."""
     lox, loy, inv_cell, nx, ny, period = grid
     cell_of, cell_start, order, sorted_xs, count, slots, idx, w, gw = work
-    counting_sort_into(xs, lox, loy, inv_cell, nx, ny, cell_of, cell_start, order)
+    counting_sort_into(xs, lox, loy, inv_cell, nx, ny, period, cell_of, cell_start, order)
     return _build_into(xq, xs, cell_start, order, lox, loy, inv_cell, nx, ny, period, h,
                        sorted_xs, count, slots, idx, w, gw)
 
@@ -253,7 +254,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     friction_impulse = np.zeros((xb.shape[0] if n_bodies > 0 else 0, 2))
     if n_bodies > 0:
         friction_reaction(fb_start, fb_idx, fb_gw, x, v, xb, vb, rho_hat, Vb, mass,
-                          friction_nu, h, first, friction_impulse, wall_nu, morris)
+                          friction_nu, h, first, friction_impulse, wall_nu, morris, grid[5])
     dt, pressure_peak = time_step(v, acc, vb, dt_prev, pressure, pressure_peak, ts_params)
     kick(v, acc, dt)
     friction_impulse *= dt
@@ -286,6 +287,9 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
                 pos[b, 0] += dt * vel[b, 0]
                 pos[b, 1] += dt * vel[b, 1]
                 angle[b] += dt * omega[b]
+        # a body whose centre left a periodic tank's range comes back at the other end (its
+        # particles are placed from its centre, past the ends where it straddles them)
+        wrap_if_periodic(pos, grid[0], grid[5])
     for i in range(pressure.shape[0]):
         pressure[i] = kappa_impulse[i] * (rho0 * (rho_hat[i] * rho_hat[i]) / dt)
     drift(x, v, dt)

@@ -61,11 +61,20 @@ def test_periodic_neighbours_are_the_nearest_images(seed):
                 assert g @ d <= 0.0
 
 
-def _channel(method="dfsph", closed_top=False, **fluid):
+def _channel(method="dfsph", closed_top=False, bodies=False, **fluid):
+    """Water down a periodic channel 0.4 m long; ``bodies``: a static box straddling the
+    period's ends on the floor, a floating box straddling them too and a heavy circle
+    rolling along the floor towards the static box's image."""
+    solids, floaters = [], []
+    if bodies:
+        solids = [Solid(shape=Box(center=(0.0, 0.03), size=(0.1, 0.06)))]
+        floaters = [Body(parts=[Box(center=(0.38, 0.2), size=(0.12, 0.06))], density=500.0),
+                    Body(parts=[Circle(center=(0.29, 0.05), radius=0.04)], density=3000.0,
+                         friction=0.3)]
     return Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(0.4, 0.4), periodic=True,
                                           closed_top=closed_top),
-                 blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.4, 0.2))],
-                 fluid=Fluid(**fluid), gravity=(0.5, -9.81),
+                 blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.4, 0.2))], solids=solids,
+                 bodies=floaters, fluid=Fluid(**fluid), gravity=(0.5, -9.81),
                  solver=Solver(method=method, dt_max=2e-3))
 
 
@@ -75,14 +84,15 @@ def test_periodic_tank_scene_rules():
     assert ok.period == pytest.approx(0.4)
     lo, hi = ok.domain
     assert (lo[0], hi[0]) == (0.0, 0.4)
-    with pytest.raises(SceneError, match="solids and bodies are not supported"):
+    # a body may straddle the period's ends (no side walls to start through), not the floor
+    Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
+          blocks=[FluidBlock(hi=(0.4, 0.1))],
+          bodies=[Body(parts=[Circle(center=(0.0, 0.3), radius=0.05)],
+                       density=500.0)]).validate()
+    with pytest.raises(SceneError, match="sticks out of the tank"):
         Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
               blocks=[FluidBlock(hi=(0.4, 0.1))],
-              solids=[Solid(shape=Box(center=(0.2, 0.3), size=(0.1, 0.1)))]).validate()
-    with pytest.raises(SceneError, match="solids and bodies are not supported"):
-        Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
-              blocks=[FluidBlock(hi=(0.4, 0.1))],
-              bodies=[Body(parts=[Circle(center=(0.2, 0.3), radius=0.05)],
+              bodies=[Body(parts=[Circle(center=(0.0, 0.02), radius=0.05)],
                            density=500.0)]).validate()
     with pytest.raises(SceneError, match="whole number of spacings"):
         Scene(spacing=0.025, tank=Tank(hi=(0.41, 0.4), periodic=True),
@@ -141,6 +151,24 @@ def test_compiled_step_is_bit_identical_to_reference_in_a_periodic_tank(method):
         assert_same(a, b, k)
     assert np.all((a.x[:, 0] >= 0.0) & (a.x[:, 0] <= 0.4))
     assert a.time * 0.5 > 0.4 / 16  # the fluid moved by more than a spacing
+
+
+@pytest.mark.usefixtures("build")
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_compiled_step_is_bit_identical_to_reference_with_bodies_across_the_ends(method):
+    """A floating box and a static box straddling the period's ends, and a heavy circle
+    rolled by the flow into the static box's image: the fluid's pressure, friction and
+    wall viscosity on bodies, and contacts, across the ends."""
+    scene = _channel(method, bodies=True, boundary_viscosity=0.01, boundary_friction=0.1)
+    a, b = Simulation(scene), Simulation(scene)
+    contacts = 0
+    for k in range(150 if method == "dfsph" else 300):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+        contacts += a._may_touch(2.0 * scene.boundary_depth)
+    assert contacts > 0
+    assert np.all((a.body_pos[:, 0] >= 0.0) & (a.body_pos[:, 0] < 0.4))
 
 
 @pytest.mark.parametrize("method", ["dfsph", "wcsph"])
@@ -244,8 +272,8 @@ def test_plane_poiseuille_flow_without_hydrostatic_pressure():
 
 @pytest.mark.slow
 def test_channel_flow_full_resolution():
-    """The channel flow at H/dx = 40 with the corrected push, within 5 % of the surface
-    speed everywhere."""
+    """The channel flow at H/dx = 32 with the corrected push, within 5 % of the surface
+    speed everywhere (measured 3.1 %)."""
     res = channel_flow(**FULL["channel_flow"], solver={"pressure_gradient": "corrected"})
     assert res.error is None, res.error
     assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
@@ -264,3 +292,33 @@ def test_fluid_is_kept_out_of_a_periodic_floor_across_the_ends():
     assert sim._keep_out() == 3
     assert np.allclose(sim.x[low, 1], floor_y + target)
     assert np.allclose(sim.v[low, 1], 0.0)
+
+
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_a_rolled_periodic_channel_with_bodies_moves_the_same(method):
+    """The channel of floating, rolling and static bodies rolled by whole spacings (fluid,
+    walls, solid and bodies alike) is the same flow: after 80 steps the fluid's and the
+    bodies' velocities agree with the unrolled run's to 1e-9 m/s, and the bodies' centres,
+    rolled back, to 1e-9 m."""
+    def run(roll):
+        sim = Simulation(_channel(method, bodies=True, boundary_viscosity=0.01))
+        shift = roll * 0.025
+        sim.x[:, 0] = (sim.x[:, 0] + shift) % 0.4
+        static = slice(0, sim.first_body_particle)
+        sim.xb[static, 0] += shift  # past the end: binned where its image lies
+        sim.body_pos[:, 0] = (sim.body_pos[:, 0] + shift) % 0.4
+        sim.body_pos0[:, 0] = sim.body_pos[:, 0]
+        for _ in range(80):
+            sim.step()
+        back = (sim.body_pos[:, 0] - shift) % 0.4
+        return sim.v.copy(), sim.body_vel.copy(), sim.body_omega.copy(), back
+
+    v, bv, om, bx = run(0)
+    assert np.abs(bv).max() > 0.05
+    for roll in (3, 8, 13):
+        v1, bv1, om1, bx1 = run(roll)
+        assert np.abs(v1 - v).max() < 1e-9, (roll, np.abs(v1 - v).max())
+        assert np.abs(bv1 - bv).max() < 1e-9, roll
+        assert np.abs(om1 - om).max() < 1e-9, roll
+        d = bx1 - bx
+        assert np.abs(d - 0.4 * np.round(d / 0.4)).max() < 1e-9, roll
