@@ -747,7 +747,15 @@ class Simulation:
 
     @property
     def boundary_positions(self) -> np.ndarray:
-        return self.xb
+        """The boundary particles' positions; in a periodic tank, each brought into the
+        period (a copy: a solid that straddles the period's ends keeps its particles
+        beyond them inside the simulation)."""
+        if self.period == 0.0:
+            return self.xb
+        xb = self.xb.copy()
+        lox = float(self.grid.lo[0])
+        xb[:, 0] = lox + np.mod(xb[:, 0] - lox, self.period)
+        return xb
 
     @property
     def n_fluid(self) -> int:

@@ -322,3 +322,15 @@ def test_a_rolled_periodic_channel_with_bodies_moves_the_same(method):
         assert np.abs(om1 - om).max() < 1e-9, roll
         d = bx1 - bx
         assert np.abs(d - 0.4 * np.round(d / 0.4)).max() < 1e-9, roll
+
+
+def test_boundary_positions_are_shown_inside_the_period():
+    """A solid straddling the period's ends keeps particles beyond them inside the
+    simulation; Simulation.boundary_positions (what videos and envs draw) brings them in."""
+    sim = Simulation(_channel(bodies=True))
+    assert sim.xb[:, 0].min() < 0.0 or sim.xb[:, 0].max() >= 0.4
+    shown = sim.boundary_positions
+    assert np.all((shown[:, 0] >= 0.0) & (shown[:, 0] < 0.4))
+    d = shown[:, 0] - sim.xb[:, 0]
+    assert np.allclose(d - 0.4 * np.round(d / 0.4), 0.0, atol=1e-12)
+    assert np.array_equal(shown[:, 1], sim.xb[:, 1])
