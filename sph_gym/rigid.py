@@ -245,7 +245,7 @@ def _is_corner(k, xb, nxt, prv, period):
 
 
 @njit(cache=True)
-def surface_separation(p, s, xb, nxt, prv, d0, reach, period):
+def surface_separation(p, s, xb, nxt, prv, d0, reach, period=None):
     """Separation of boundary particle ``p`` from the sampled surface of another solid at
     its particle ``s``: ``(found, nx, ny, d)``, with ``n`` the unit normal out of that
     solid's surface and ``d`` the distance along it, for ``d < reach`` (``reach >= d0``,
@@ -302,7 +302,7 @@ def surface_separation(p, s, xb, nxt, prv, d0, reach, period):
 
 
 @njit(cache=True)
-def contact_constraints(pa, pb, xb, nxt, prv, d0, reach, period):
+def contact_constraints(pa, pb, xb, nxt, prv, d0, reach, period=None):
     """The contacts of candidate pairs (pa[c], pb[c]) of particles of two solids:
     :func:`surface_separation` of pa[c] from pb[c]'s solid and of pb[c] from pa[c]'s, in
     pair order. Returns (point, surface, normal, separation) of those closer than
@@ -379,7 +379,7 @@ CONTACT_TOLERANCE = 1e-6
 
 @njit(cache=True)
 def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
-                     inv_inertia, friction, d0, dt, iterations, bias, period):
+                     inv_inertia, friction, d0, dt, iterations, bias, period=None):
     """Sequential impulses (Catto 2005) on the contacts of :func:`contact_constraints`:
     particle point[c] at separation sep[c] < d0 from the surface of surface[c]'s solid,
     along that surface's outward normal normal[c].
