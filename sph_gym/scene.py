@@ -501,6 +501,13 @@ class Scene:
         if width < 3.0 * self.h * (1.0 - 1e-9):
             raise SceneError(f"tank.periodic: the tank's width ({width:g} m) must be at least "
                              f"three kernel supports (3 x {self.h:g} m)")
+        for i, body in enumerate(self.bodies):
+            xs = np.concatenate([p.outline()[:, 0] for p in body.parts])
+            if float(xs.max() - xs.min()) >= 0.5 * width:
+                raise SceneError(f"tank.periodic: body[{i}] is {float(xs.max() - xs.min()):g} m "
+                                 f"wide; in a periodic tank a body must be narrower than half "
+                                 f"the period ({0.5 * width:g} m), so that each of its points "
+                                 "has one nearest image")
         for name, value in (("domain_lo", self.domain_lo), ("domain_hi", self.domain_hi)):
             edge = self.tank.lo[0] if name == "domain_lo" else self.tank.hi[0]
             if value is not None and abs(float(value[0]) - float(edge)) > 1e-9 * width:

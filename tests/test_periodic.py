@@ -89,6 +89,11 @@ def test_periodic_tank_scene_rules():
           blocks=[FluidBlock(hi=(0.4, 0.1))],
           bodies=[Body(parts=[Circle(center=(0.0, 0.3), radius=0.05)],
                        density=500.0)]).validate()
+    with pytest.raises(SceneError, match="narrower than half the period"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
+              blocks=[FluidBlock(hi=(0.4, 0.1))],
+              bodies=[Body(parts=[Box(center=(0.2, 0.3), size=(0.25, 0.05))],
+                           density=500.0)]).validate()
     with pytest.raises(SceneError, match="sticks out of the tank"):
         Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), periodic=True),
               blocks=[FluidBlock(hi=(0.4, 0.1))],
