@@ -101,8 +101,12 @@ _end_column_c = njit(cache=True)(_end_column)
 def separation(a, b, period):
     """``a - b``, or along a periodic axis (``period`` not None) its nearest image: the
     one separation every pass uses, so that all of them see the same pair geometry.
-    Compiled code gets a build for the period's type (:func:`_separation`)."""
-    return a - b if period is None else _nearest_image(a - b, period)
+    Compiled code gets a build for the period's type (:func:`_separation`); from Python,
+    ``a`` and ``b`` may be arrays (the same arithmetic, element by element)."""
+    d = np.asarray(a, dtype=np.float64) - b
+    if period is None:
+        return d
+    return np.where(d > 0.5 * period, d - period, np.where(d < -0.5 * period, d + period, d))
 
 
 def wrap_column(cx, nx, period):
@@ -426,9 +430,6 @@ def brute_force_neighbors(queries: np.ndarray, sources: np.ndarray, h: float,
                           period: float = 0.0) -> list[set]:
     """Reference O(N^2) neighbour sets, for tests (``period`` > 0: nearest images in x)."""
     d = queries[:, None, :] - sources[None, :, :]
-    if period > 0.0:  # as separation() does it
-        dx = d[..., 0]
-        d[..., 0] = np.where(dx > 0.5 * period, dx - period,
-                             np.where(dx < -0.5 * period, dx + period, dx))
+    d[..., 0] = separation(queries[:, None, 0], sources[None, :, 0], period_arg(period))
     d2 = np.sum(d**2, axis=-1)
     return [set(np.nonzero(row < h * h)[0].tolist()) for row in d2]

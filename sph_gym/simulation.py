@@ -298,6 +298,7 @@ class Simulation:
         solids_x, solids_V, solids_links = [], [], []
         outlines = []
         self.period = s.period  # x period of a periodic tank (0: none)
+        self._period = period_arg(self.period)  # as the compiled passes take it
         if s.tank is not None and self.period > 0.0:
             xt, links = periodic_tank_particles(s.tank.lo, s.tank.hi, sampling, offset,
                                                 s.tank.closed_top)
@@ -494,8 +495,8 @@ class Simulation:
         nxt = self.boundary_next
         has = np.nonzero(nxt >= 0)[0]
         d = self.xb[nxt[has]] - self.xb[has]
-        if self.period > 0.0:  # a periodic wall's contour runs through the period's ends
-            d[:, 0] -= self.period * np.round(d[:, 0] / self.period)
+        # a periodic wall's contour runs through the period's ends
+        d[:, 0] = separation(self.xb[nxt[has], 0], self.xb[has, 0], self._period)
         longest = float(np.max(np.hypot(*d.T))) if len(has) else 0.0
         if math.sqrt(2.0) * target > self.grid.cell:
             deepest = (self.grid.cell / math.sqrt(2.0)) / self.scene.spacing - KEEP_OUT_MARGIN
@@ -695,7 +696,7 @@ class Simulation:
         pa, pb = np.ascontiguousarray(pa[other]), np.ascontiguousarray(pb[other])
         if len(pa) == 0:
             return
-        period = period_arg(self.period)
+        period = self._period
         point, surface, normal, sep = contact_constraints(pa, pb, self.xb, self.boundary_next,
                                                           self.boundary_prev, d0,
                                                           self.contact_reach, period)
@@ -720,9 +721,8 @@ class Simulation:
             if np.any(pos[b] - rad[b] - lo <= d0) or np.any(hi - pos[b] - rad[b] <= d0):
                 return True
             for c in range(self.n_bodies):
-                d = pos[b] - pos[c]
-                if self.period > 0.0:
-                    d[0] = separation(float(pos[b, 0]), float(pos[c, 0]), self.period)
+                d = (float(separation(pos[b, 0], pos[c, 0], self._period)),
+                     pos[b, 1] - pos[c, 1])
                 if c != b and math.hypot(*d) <= rad[b] + rad[c] + d0:
                     return True
         return False
@@ -801,7 +801,7 @@ class Simulation:
                            self.mirror, self.rho_hat, self.alpha, self.n_neighbors)
         if self.corrected:
             gradient_correction(ff.start, ff.idx, ff.gw, fb.start, self.x, self.V, self.rho_hat,
-                                self.grad_correction, period_arg(self.grid.period))
+                                self.grad_correction, self._period)
 
     def _diffusion_nu(self) -> float:
         """The viscosity that limits the explicit step: the fluid's, or the wall's if
@@ -843,7 +843,7 @@ class Simulation:
                                   self.v, self.xb, self.vb, self.V, self.Vb, self.rho_hat,
                                   gx, gy, s.fluid.viscosity, friction_nu,
                                   self.h, self.acc, self._wall_nu(), self._morris(),
-                                  period_arg(self.grid.period))
+                                  self._period)
 
     def _time_step(self) -> float:
         """CFL: dt = cfl dx / v_max over fluid (after this step's forces) and boundary."""
@@ -1063,7 +1063,7 @@ class Simulation:
             friction_reaction(self.fb.start, self.fb.idx, self.fb.gw, self.x, self.v, self.xb,
                               self.vb, self.rho_hat, self.Vb, self.mass, self._friction_nu(),
                               self.h, self.first_body_particle, friction, self._wall_nu(),
-                              self._morris(), period_arg(self.period))
+                              self._morris(), self._period)
         dt = self._time_step()
         kick(self.v, self.acc, dt)
         strong = self.solver.couples_bodies
@@ -1085,8 +1085,8 @@ class Simulation:
         # carries part of the load of the constant-density solve), p = rho0 rho_hat^2 K / dt
         np.multiply(self.kappa_impulse, self.rho0 * self.rho_hat**2 / dt, out=self.pressure)
         drift(self.x, self.v, dt)
-        if self.grid.period > 0.0:
-            wrap_periodic(self.x, float(self.grid.lo[0]), self.grid.period)
+        if self.period > 0.0:
+            wrap_periodic(self.x, float(self.grid.lo[0]), self.period)
         self.dt = dt
         self.time += dt
         self.step_count += 1
