@@ -97,7 +97,11 @@ LIGHT_BODY_RATIO = 0.25
 UNRESOLVED_BODY_PARTICLES = 0.5
 # a fluid particle this far below rest density has a free surface (_check_free_surface)
 FREE_SURFACE_DEFICIT = 0.05
-PRESSURE_PEAK_DECAY = 0.995  # per step, of the pressure peak the time step follows
+# per step, of the pressure peak the time step follows (Solver.pressure_cfl): a spike is
+# forgotten within some ten steps (0.9^7 = 0.48), so that dt does not swing with the
+# pressure from step to step, but is not held for a hundred steps after it (0.995 until
+# 2026-12-18: 1.3 to 1.4 times the steps; docs/performance.md, optimisation 10)
+PRESSURE_PEAK_DECAY = 0.9
 # Below this many fluid particles the compiled step runs its serial build even with
 # several Numba threads (Simulation._serial): on 2 cores the two builds broke even at
 # about 400 to 500 fluid particles of the reference dam break (docs/performance.md,
@@ -857,7 +861,7 @@ class Simulation:
             vmax += self.speed_of_sound
         elif sv.pressure_cfl > 0.0 and len(self.pressure):
             # pressure wave speed: see Solver.pressure_cfl
-            # a peak that decays slowly, so that dt does not follow pressure noise
+            # a peak that decays within a few steps (PRESSURE_PEAK_DECAY)
             self.pressure_peak = max(float(np.max(self.pressure)),
                                      PRESSURE_PEAK_DECAY * self.pressure_peak)
             vmax = max(vmax, sv.pressure_cfl * math.sqrt(self.pressure_peak / self.rho0))

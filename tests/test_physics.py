@@ -136,6 +136,23 @@ def test_viscous_time_step_is_below_the_stability_limit():
     assert VISCOUS_CFL <= 0.85 * limit, (VISCOUS_CFL, limit)
 
 
+def test_a_pressure_spike_shortens_the_time_step_for_a_few_steps_only():
+    """The pressure term of the CFL condition follows a peak that decays
+    (PRESSURE_PEAK_DECAY): a spike of 20 times the tank's pressure must shorten the steps
+    at once, and be forgotten within 30 steps (with a decay of 0.5 % per step it held the
+    steps down for some 500)."""
+    scene = Scene(spacing=0.025, tank=Tank(lo=(0.0, 0.0), hi=(0.5, 0.5)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(0.5, 0.2))])
+    sim = Simulation(scene)
+    for _ in range(20):
+        sim.step()
+    assert sim.dt == scene.solver.dt_max  # a tank at rest: dt_max sets the step
+    sim.pressure_peak = 20.0 * float(np.max(sim.pressures))
+    dts = [sim.step().dt for _ in range(30)]
+    assert dts[0] < 0.5 * scene.solver.dt_max, dts[0]
+    assert dts[-1] == scene.solver.dt_max, dts
+
+
 def test_still_fluid_without_gravity_stays_still():
     """A viscous fluid without gravity at the viscous time-step limit: the lattice's small
     start-up motion must decay or stay, not grow (it grew 30x in 50 steps at 0.05 h^2/nu)."""
