@@ -553,9 +553,9 @@ class Scene:
             _check_shape_fields(vars(solid.shape), f"solid[{i}]")
         for i, b in enumerate(self.bodies):
             b.validate(f"body[{i}]")
-        self._check_bodies_start_free()
         if self.period > 0.0:
-            self._check_periodic()
+            self._check_periodic()  # first: the start-free check takes the period as valid
+        self._check_bodies_start_free()
         lo, hi = self.domain
         if not np.all(hi > lo):
             raise SceneError(f"domain_hi {hi.tolist()} must be above and right of domain_lo "
@@ -638,12 +638,17 @@ class Scene:
             others = [(f"solid[{j}]", [solid.shape]) for j, solid in enumerate(self.solids)]
             others += [(f"body[{j}]", other.parts) for j, other in enumerate(self.bodies)
                        if j != i and (other.kind != "dynamic" or j > i)]
+            # in a periodic tank, against the others' images across the ends too
+            images = [0.0] if self.period == 0.0 else [0.0, -self.period, self.period]
             for name, parts in others:
-                depth = overlap(body.parts, parts, step)
-                if depth > tol:
-                    raise SceneError(
-                        f"body[{i}] overlaps {name} by {depth:.3g} m at the start: a dynamic "
-                        "body must start clear of the other solids (touching is fine)")
+                for shift in images:
+                    depth = overlap(body.parts, parts, step, shift=(shift, 0.0))
+                    if depth > tol:
+                        where = "" if shift == 0.0 else " across the periodic tank's ends"
+                        raise SceneError(
+                            f"body[{i}] overlaps {name}{where} by {depth:.3g} m at the start: "
+                            "a dynamic body must start clear of the other solids (touching "
+                            "is fine)")
 
     def to_dict(self) -> dict[str, Any]:
         """The scene as nested dicts of plain values, readable by :meth:`from_dict`

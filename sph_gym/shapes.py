@@ -265,14 +265,17 @@ def depth_inside(shape, points) -> np.ndarray:
     return np.where(_point_in_polygon(pts, v), _distance_to_polyline(pts, v), 0.0)
 
 
-def overlap(a_parts, b_parts, step: float) -> float:
+def overlap(a_parts, b_parts, step: float, shift=(0.0, 0.0)) -> float:
     """How deep two sets of shapes (a body's parts, a solid) reach into each other: the
     largest depth of a point of either's outlines inside the other (0 if they are apart or
-    only touch; outlines sampled ``step`` apart)."""
+    only touch; outlines sampled ``step`` apart). ``shift``: ``b_parts`` moved by this
+    vector (an image of them across a periodic tank's ends)."""
+    s = np.asarray(shift, dtype=np.float64)
     deepest = 0.0
-    for a, b in ((a_parts, b_parts), (b_parts, a_parts)):
+    # a point p of a lies in b + s where p - s lies in b; a point q + s of b + s in a
+    for a, b, move in ((a_parts, b_parts, -s), (b_parts, a_parts, s)):
         for part in a:
-            pts = outline_points(part, step)
+            pts = outline_points(part, step) + move
             for other in b:
                 deepest = max(deepest, float(np.max(depth_inside(other, pts))))
     return deepest

@@ -99,6 +99,24 @@ def test_periodic_tank_scene_rules():
               blocks=[FluidBlock(hi=(0.4, 0.1))],
               bodies=[Body(parts=[Circle(center=(0.0, 0.02), radius=0.05)],
                            density=500.0)]).validate()
+    # bodies and solids that overlap only across the ends (circles at x = 0.02 and 0.37 in
+    # a period of 0.4: 0.05 apart through the ends, radii 0.05) start inside each other
+    for other in ([Solid(shape=Circle(center=(0.37, 0.3), radius=0.05))], []):
+        bodies = [Body(parts=[Circle(center=(0.02, 0.3), radius=0.05)], density=500.0)]
+        if not other:
+            bodies.append(Body(parts=[Circle(center=(0.37, 0.3), radius=0.05)],
+                               density=500.0))
+        for periodic in (True, False):
+            tank = (Tank(hi=(0.4, 0.4), periodic=True) if periodic
+                    else Tank(lo=(-0.1, 0.0), hi=(0.5, 0.4)))
+            scene = Scene(spacing=0.025, tank=tank,
+                          blocks=[FluidBlock(hi=(0.4, 0.1))], solids=other, bodies=bodies)
+            if periodic:
+                with pytest.raises(SceneError, match=r"overlaps (solid\[0\]|body\[1\]) across "
+                                   r"the periodic tank's ends by 0\.0[45]"):
+                    scene.validate()
+            else:
+                scene.validate()  # apart where there are no ends to wrap across
     with pytest.raises(SceneError, match="whole number of spacings"):
         Scene(spacing=0.025, tank=Tank(hi=(0.41, 0.4), periodic=True),
               blocks=[FluidBlock(hi=(0.41, 0.1))]).validate()
