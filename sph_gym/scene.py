@@ -293,6 +293,10 @@ class Tank:
     # no side walls: x wraps around with the tank's width as the period (a channel whose
     # floor and lid run on; what leaves on the right comes back on the left)
     periodic: bool = False
+    # m/s along +x: the lid slides along itself like a belt (its particles stay where they
+    # are and carry this velocity into the viscous, friction and density terms), driving a
+    # Couette flow in a periodic channel or a lid-driven cavity; needs closed_top
+    lid_velocity: float = 0.0
 
     def validate(self, key: str = "tank") -> None:
         self.lo = _pair(self.lo, f"{key}.lo")
@@ -304,6 +308,10 @@ class Tank:
             if not isinstance(getattr(self, name), bool):
                 raise SceneError(f"{key}.{name} must be true or false, got "
                                  f"{getattr(self, name)!r}")
+        self.lid_velocity = _number(self.lid_velocity, f"{key}.lid_velocity")
+        if self.lid_velocity != 0.0 and not self.closed_top:
+            raise SceneError(f"{key}.lid_velocity ({self.lid_velocity:g}) needs a lid: set "
+                             f"{key}.closed_top = true, or lid_velocity = 0")
 
 
 @dataclass
@@ -430,12 +438,14 @@ class Scene:
     @property
     def start_speed(self) -> float:
         """The fastest motion the scene itself sets (m/s): its fluid blocks' initial
-        velocities, its dynamic bodies' initial velocity plus spin times their reach, and
-        its kinematic bodies' oscillations at their peak (with their ramp). A motion given
-        as another callable is not counted."""
+        velocities, the tank's lid (``Tank.lid_velocity``), its dynamic bodies' initial
+        velocity plus spin times their reach, and its kinematic bodies' oscillations at
+        their peak (with their ramp). A motion given as another callable is not counted."""
         from .rigid import Oscillation
 
         top = max((math.hypot(*b.velocity) for b in self.blocks), default=0.0)
+        if self.tank is not None:
+            top = max(top, abs(float(self.tank.lid_velocity)))
         for body in self.bodies:
             pts = np.concatenate([p.outline() for p in body.parts]) if body.parts else None
             reach = (float(np.max(np.hypot(*(pts - pts.mean(axis=0)).T)))

@@ -334,6 +334,12 @@ class Simulation:
         self.boundary_prev = np.ascontiguousarray(np.concatenate(
             [np.where(p_ >= 0, p_ + f, -1) for (_, p_), f in links]))
         self.vb = np.zeros_like(self.xb)
+        if s.tank is not None and s.tank.lid_velocity != 0.0:
+            # the lid's particles (the tank's top row, its corners included) slide along it
+            top = float(s.tank.hi[1]) + offset
+            tank_vb = self.vb[:len(solids_x[0])]
+            tank_vb[np.abs(self.xb[:len(tank_vb), 1] - top) <= 1e-9 * max(1.0, abs(top)),
+                    0] = float(s.tank.lid_velocity)
         self.solid_outlines = [sh.outline() for sh in outlines]
         self._place_bodies(0.0)
 

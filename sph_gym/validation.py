@@ -105,6 +105,7 @@ QUICK = {
     "no_slip": dict(spacing=0.025),
     "oscillating_cylinder": dict(spacing=0.02),
     "channel_flow": dict(spacing=0.0125),
+    "couette_flow": dict(spacing=0.0125),
     "wall_volume": dict(spacing=0.025),
     "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
@@ -127,6 +128,7 @@ FULL = {
     "no_slip": dict(spacing=0.01),
     "oscillating_cylinder": dict(spacing=0.01),
     "channel_flow": dict(spacing=0.00625),
+    "couette_flow": dict(spacing=0.00625),
     "wall_volume": dict(spacing=0.0125),
     "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
@@ -1213,6 +1215,26 @@ def channel_profile(y, t: float, g: float, nu: float, depth: float, terms: int =
     return u
 
 
+def couette_profile(y, t: float, speed: float, nu: float, gap: float, terms: int = 400):
+    """The speed ``u(y, t)`` of plane Couette flow started from rest: fluid between a
+    still floor (``y = 0``) and a lid (``y = gap``) that slides at ``speed`` from ``t = 0``,
+    kinematic viscosity ``nu``. ``u_t = nu u_yy``, ``u(0) = 0``, ``u(gap) = speed``, so
+
+        u = U y / L - sum_n 2 U (-1)^(n+1) / (n pi) sin(n pi y / L) exp(-n^2 pi^2 nu t / L^2)
+
+    (the first mode decays over ``L^2 / (pi^2 nu)``; Morris, Fox & Zhu 1997)."""
+    y = np.asarray(y, dtype=np.float64)
+    L, U = float(gap), float(speed)
+    u = U * y / L
+    for n in range(1, terms + 1):
+        decay = math.exp(-(n * math.pi) ** 2 * nu * t / (L * L))
+        if decay == 0.0:
+            break
+        u = u - (2.0 * U * (-1.0) ** (n + 1) / (n * math.pi) * decay
+                 * np.sin(n * math.pi * y / L))
+    return u
+
+
 @dataclass
 class ChannelFlowResult:
     """Figures of :func:`channel_flow` (NaN where the run diverged: see ``error``)."""
@@ -1224,7 +1246,7 @@ class ChannelFlowResult:
     speed: float  # steady surface speed g H^2 / (2 nu), m/s
     force: float  # body force along the floor, m/s^2
     time_scale: float  # 4 H^2 / (pi^2 nu), s: the slowest mode's decay time
-    closed: bool  # plane Poiseuille flow between floor and lid (2 H apart), not open
+    closed: bool  # plane Poiseuille (or Couette) flow between floor and lid, not open
     vertical_gravity: float  # m/s^2, across the channel
     method: str
     pressure_gradient: str
@@ -1241,19 +1263,36 @@ class ChannelFlowResult:
     max_error: float = math.nan  # largest |profile - exact| / speed over samples and rows
     sample_errors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample
     surface_error: float = math.nan  # top row at the last sample, (sim - exact) / speed
+    lid: bool = False  # plane Couette flow: the lid slides at ``speed``, no body force
 
-    name = "channel_flow"
+    @property
+    def name(self) -> str:
+        return "couette_flow" if self.lid else "channel_flow"
+
+    @property
+    def height(self) -> float:
+        """The fluid's height: H open or Couette, 2 H between floor and lid (Poiseuille)."""
+        return (2.0 if self.closed and not self.lid else 1.0) * self.depth
+
+    def exact_profile(self, y, t: float):
+        """The series solution of this flow at heights ``y`` and time ``t``."""
+        if self.lid:
+            return couette_profile(y, t, self.speed, self.viscosity, self.depth)
+        if self.closed:  # the upper half mirrors the lower one
+            y = np.minimum(y, 2.0 * self.depth - np.asarray(y))
+        return channel_profile(y, t, self.force, self.viscosity, self.depth)
 
     def measures(self) -> list[Measure]:
         ok = self.error is None and len(self.sample_errors) == len(CHANNEL_SAMPLES)
+        of = "the lid's speed" if self.lid else "the surface speed"
         rows = [Measure("largest error of the velocity profile, all samples",
                         100.0 * self.max_error, "0 (the series solution)",
-                        f"within {100 * CHANNEL_TOL:g} % of the surface speed",
+                        f"within {100 * CHANNEL_TOL:g} % of {of}",
                         ok and self.max_error <= CHANNEL_TOL, "% of U")]
         for f, e in zip(CHANNEL_SAMPLES, self.sample_errors, strict=False):
             rows.append(Measure(f"largest error of the profile at t = {f:g} T", 100.0 * e,
                                 "0", "reported", None, "% of U"))
-        where = "centre line" if self.closed else "surface"
+        where = "middle" if self.lid else "centre line" if self.closed else "surface"
         rows.append(Measure(f"speed at the {where} at the end, error", 100.0 * self.surface_error,
                             "0", "reported", None, "% of U"))
         return rows
@@ -1311,10 +1350,18 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
                             viscosity_model=scene.fluid.viscosity_model,
                             boundary_pressure=scene.solver.boundary_pressure,
                             n_fluid=sim.n_fluid)
+    return _sample_rows(sim, res, rows)
+
+
+def _sample_rows(sim: Simulation, res: ChannelFlowResult, rows: int) -> ChannelFlowResult:
+    """Run a channel flow's ``sim`` to each of ``CHANNEL_SAMPLES`` times its time scale
+    and compare the mean speed of each row of particles (``rows`` bins one spacing high)
+    with ``res.exact_profile`` at the row's mean height; fills in ``res``."""
+    spacing = res.spacing
     times, ys, profiles, exacts = [], [], [], []
     with checked(sim, res):
         for f in CHANNEL_SAMPLES:
-            sim.advance(f * tv)
+            sim.advance(f * res.time_scale)
             y, vx = sim.positions[:, 1], sim.velocities[:, 0]
             row = np.clip(np.floor(y / spacing).astype(np.int64), 0, rows - 1)
             count = np.bincount(row, minlength=rows).astype(np.float64)
@@ -1325,19 +1372,63 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
             times.append(sim.time)
             ys.append(ym)
             profiles.append(um)
-            # a closed channel's upper half mirrors its lower one
-            exacts.append(channel_profile(np.minimum(ym, 2.0 * H - ym), sim.time, force, nu, H))
+            exacts.append(res.exact_profile(ym, sim.time))
     if res.error is not None:
         return res
     res.time = np.array(times)
     res.y = np.nanmean(ys, axis=0)
     res.profile, res.exact = np.array(profiles), np.array(exacts)
-    err = np.abs(res.profile - res.exact) / U
+    err = np.abs(res.profile - res.exact) / res.speed
     res.sample_errors = np.nanmax(err, axis=1)
     res.max_error = float(np.nanmax(err))
-    top = rows // 2 if closed else -1  # the surface, or the centre line
-    res.surface_error = float((res.profile[-1, top] - res.exact[-1, top]) / U)
+    top = rows // 2 if res.closed else -1  # the surface, or the centre line (the middle)
+    res.surface_error = float((res.profile[-1, top] - res.exact[-1, top]) / res.speed)
     return res
+
+
+def couette_flow(spacing: float = 0.0125, gap: float = 0.2, viscosity: float = 0.05,
+                 speed: float = 0.2, columns: int = 24, solver: dict | None = None,
+                 viscosity_model: str | None = "morris",
+                 vertical_gravity: float = 0.0) -> ChannelFlowResult:
+    """Plane Couette flow started from rest (:func:`couette_profile`): a periodic tank
+    (``Tank.periodic``) ``columns`` spacings long and ``gap`` high, full of fluid, between a
+    still no-slip floor and a no-slip lid that slides at ``speed`` (``Tank.lid_velocity``),
+    both with ``Fluid.boundary_viscosity`` = the fluid's ``viscosity``; no gravity
+    (``vertical_gravity``, m/s^2 downwards across the channel, presses it instead). At
+    ``CHANNEL_SAMPLES`` times of the slowest mode's decay time ``gap^2 / (pi^2 nu)`` the
+    rows' mean speeds are compared with the series solution, as in :func:`channel_flow`
+    (judged: the largest error, of the lid's speed, ``CHANNEL_TOL``).
+
+    The channel has no free surface, so it runs WCSPH (DFSPH refuses a fluid that fills its
+    container: docs/validation.md, known items); ``solver`` sets other
+    :class:`sph_gym.scene.Solver` fields. Morris' Laplacian as in :func:`channel_flow`."""
+    L, nu, U = float(gap), float(viscosity), float(speed)
+    if not (L > 0.0 and nu > 0.0 and U > 0.0 and columns >= 6):
+        raise ValueError("the Couette flow needs gap, viscosity and speed > 0 and columns "
+                         f">= 6, got {gap}, {viscosity}, {speed} and {columns}")
+    rows = int(round(L / spacing))
+    if abs(rows * spacing - L) > 1e-9 * L:
+        raise ValueError(f"the Couette flow's gap ({L:g} m) must be a whole number of "
+                         f"spacings ({spacing:g} m)")
+    width = columns * spacing
+    scene = Scene(spacing=spacing, gravity=(0.0, -float(vertical_gravity)),
+                  solver=Solver(**{"method": "wcsph", **(solver or {})}),
+                  tank=Tank(lo=(0.0, 0.0), hi=(width, L), periodic=True, lid_velocity=U),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, L))])
+    scene.fluid.viscosity = nu
+    scene.fluid.boundary_viscosity = nu
+    if viscosity_model is not None:
+        scene.fluid.viscosity_model = viscosity_model
+    sim = Simulation(scene)
+    res = ChannelFlowResult(spacing=spacing, depth=L, width=width, viscosity=nu, speed=U,
+                            force=0.0, time_scale=L * L / (math.pi**2 * nu), closed=True,
+                            vertical_gravity=float(vertical_gravity),
+                            method=scene.solver.method,
+                            pressure_gradient=scene.solver.pressure_gradient,
+                            viscosity_model=scene.fluid.viscosity_model,
+                            boundary_pressure=scene.solver.boundary_pressure,
+                            n_fluid=sim.n_fluid, lid=True)
+    return _sample_rows(sim, res, rows)
 
 
 def plot_channel_flow(res: ChannelFlowResult, path: Path) -> None:
@@ -1348,20 +1439,20 @@ def plot_channel_flow(res: ChannelFlowResult, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    yy = np.linspace(0.0, (2.0 if res.closed else 1.0) * res.depth, 200)
-    half = np.minimum(yy, 2.0 * res.depth - yy)
+    yy = np.linspace(0.0, res.height, 200)
     for k, t in enumerate(res.time):
         c = f"C{k}"
-        ax.plot(channel_profile(half, float(t), res.force, res.viscosity, res.depth) / res.speed,
-                yy / res.depth, "-", color=c, lw=1)
+        ax.plot(res.exact_profile(yy, float(t)) / res.speed, yy / res.depth, "-", color=c, lw=1)
         ax.plot(res.profile[k] / res.speed, res.y / res.depth, "o", ms=3, color=c,
                 label=f"t = {t / res.time_scale:.2g} T")
     ax.plot([], [], "-", color="k", lw=1, label="series solution")
-    ax.set_xlabel("u / U (U: the steady surface speed)")
-    ax.set_ylabel("y / H")
-    ax.set_title(f"{'plane Poiseuille' if res.closed else 'channel'} flow, "
+    ax.set_xlabel("u / U (U: the lid's speed)" if res.lid
+                  else "u / U (U: the steady surface speed)")
+    ax.set_ylabel("y / L" if res.lid else "y / H")
+    kind = "plane Couette" if res.lid else "plane Poiseuille" if res.closed else "channel"
+    ax.set_title(f"{kind} flow, "
                  f"{res.method.upper()}, {res.pressure_gradient} push, "
-                 f"H/dx = {res.depth / res.spacing:g}: largest error "
+                 f"{'L' if res.lid else 'H'}/dx = {res.depth / res.spacing:g}: largest error "
                  f"{100 * res.max_error:.1f} % of U" + (" (diverged)" if res.error else ""),
                  fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
@@ -1851,6 +1942,8 @@ CHECKS = {
                              "Oscillating cylinder, Stokes' second problem around a circle"),
     "channel_flow": (channel_flow, plot_channel_flow,
                      "Channel flow started from rest, a periodic tank (Morris et al. 1997)"),
+    "couette_flow": (couette_flow, plot_channel_flow,
+                     "Couette flow started from rest, a sliding lid (Morris et al. 1997)"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     "torricelli": (torricelli, plot_torricelli,
@@ -1952,6 +2045,17 @@ def _describe(name: str, res) -> str:
                 f"{res.time_scale:.4g} s), from rest; {res.steps} steps "
                 f"({res.wall_seconds:.1f} s wall). Each row's mean speed at t = "
                 + ", ".join(f"{f:g}" for f in CHANNEL_SAMPLES)
+                + " T against the series solution at the row's mean height.")
+    if name == "couette_flow":
+        return (f"{res.method.upper()}, {res.boundary_pressure!r} wall, "
+                f"{res.pressure_gradient!r} pressure push, dx = {res.spacing:g} m (L/dx = "
+                f"{res.depth / res.spacing:g}, {res.n_fluid} fluid particles), viscosity "
+                f"{res.viscosity:g} m^2/s ({res.viscosity_model!r} Laplacian) and the wall "
+                f"viscosity at it: a periodic tank {res.width:g} m long and {res.depth:g} m "
+                f"high, full of water, no gravity; its lid slides at U = {res.speed:g} m/s "
+                f"from t = 0 (slowest mode T = L^2 / (pi^2 nu) = {res.time_scale:.4g} s); "
+                f"{res.steps} steps ({res.wall_seconds:.1f} s wall). Each row's mean speed at "
+                "t = " + ", ".join(f"{f:g}" for f in CHANNEL_SAMPLES)
                 + " T against the series solution at the row's mean height.")
     if name == "torricelli":
         return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "

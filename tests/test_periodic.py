@@ -19,6 +19,8 @@ from sph_gym.validation import (
     QUICK,
     channel_flow,
     channel_profile,
+    couette_flow,
+    couette_profile,
 )
 
 
@@ -291,6 +293,66 @@ def test_plane_poiseuille_flow_without_hydrostatic_pressure():
     assert res.error is None, res.error
     assert res.profile[-1].max() > 0.9 * res.speed
     assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
+
+
+def test_couette_profile_solves_the_couette_problem():
+    """The series of sph_gym.validation.couette_profile: at rest at t = 0 (but at the lid),
+    the line U y / L at late times, u = 0 at the floor and U at the lid at every time, and
+    u_t = nu u_yy in between (central differences)."""
+    U, nu, L = 0.2, 0.05, 0.2
+    y = np.linspace(0.0, L, 81)
+    # (at t = 0 the series converges slowly, as 1 / n: 400 terms leave 0.5 % of U at 0.9 L)
+    assert np.abs(couette_profile(y[:-8], 0.0, U, nu, L)).max() < 6e-3 * U
+    assert np.allclose(couette_profile(y, 50.0, U, nu, L), U * y / L, atol=1e-12)
+    for t in (0.05, 0.1, 0.5):
+        u = couette_profile(y, t, U, nu, L)
+        assert u[0] == pytest.approx(0.0, abs=1e-12) and u[-1] == pytest.approx(U, abs=1e-9)
+        dy, dt = y[1] - y[0], 1e-6
+        u_t = (couette_profile(y, t + dt, U, nu, L) - couette_profile(y, t - dt, U, nu, L)) / (
+            2 * dt)
+        u_yy = (u[2:] - 2 * u[1:-1] + u[:-2]) / dy**2
+        assert np.abs(u_t[1:-1] - nu * u_yy).max() < 1e-3 * np.abs(u_t).max()
+
+
+def test_couette_flow_matches_the_series_solution():
+    """Plane Couette flow from rest in a periodic channel (WCSPH, a no-slip floor and a
+    no-slip lid sliding at U, Tank.lid_velocity, no gravity) follows the series solution
+    within 5 % of U at every row and sample (measured 0.69 % at L/dx = 16, 0.63 % at 32):
+    the sliding lid drives the flow through the wall's viscosity."""
+    res = couette_flow(**QUICK["couette_flow"])
+    assert res.error is None, res.error
+    assert len(res.sample_errors) == len(CHANNEL_SAMPLES)
+    assert res.profile[-1, -1] > 0.8 * res.speed  # the top row is carried along
+    assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
+
+
+def test_lid_velocity_rules_and_the_sliding_lid():
+    """Tank.lid_velocity: it needs a lid, reads back from a scene file, moves only the lid's
+    particles (which stay where they are), and drives a lid-driven cavity: the fluid under
+    the lid follows it, the fluid at the floor flows back."""
+    with pytest.raises(SceneError, match="lid_velocity .* needs a lid"):
+        Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), closed_top=False, lid_velocity=0.1),
+              blocks=[FluidBlock(hi=(0.4, 0.2))]).validate()
+    with pytest.raises(SceneError, match="tank.lid_velocity must be a number"):
+        Scene.from_dict({"spacing": 0.025, "tank": {"hi": [0.4, 0.4], "lid_velocity": "1"},
+                         "fluid_block": [{"hi": [0.4, 0.1]}]})
+    scene = Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.4), lid_velocity=0.5), gravity=(0, 0),
+                  blocks=[FluidBlock(hi=(0.4, 0.4))], solver=Solver(method="wcsph"))
+    scene.fluid.viscosity = scene.fluid.boundary_viscosity = 0.02
+    assert Scene.from_dict(scene.to_dict()).tank.lid_velocity == 0.5
+    assert scene.speed_of_sound == pytest.approx(5.0)  # ten times the lid's speed
+    sim = Simulation(scene)
+    xb0 = sim.boundary_positions.copy()
+    lid = sim.vb[:, 0] != 0.0
+    top = 0.4 + scene.boundary_depth
+    assert np.all(sim.vb[lid] == (0.5, 0.0)) and np.allclose(sim.xb[lid, 1], top)
+    assert np.count_nonzero(np.isclose(sim.xb[:, 1], top)) == np.count_nonzero(lid)
+    sim.run(0.5)
+    assert np.array_equal(sim.boundary_positions, xb0)
+    assert np.all(sim.vb[lid] == (0.5, 0.0)) and not np.any(sim.vb[~lid])
+    x, v = sim.positions, sim.velocities
+    assert v[x[:, 1] > 0.35, 0].mean() > 0.1
+    assert v[x[:, 1] < 0.1, 0].mean() < 0.0
 
 
 @pytest.mark.slow
