@@ -523,11 +523,13 @@ class Simulation:
     def _runaway_speed(self) -> float:
         """A speed no particle of this scene can reach unless the simulation diverged: ten
         times the free-fall speed over the domain plus ten times the fastest initial or
-        prescribed motion."""
+        prescribed motion (a sliding lid's too)."""
         s = self.scene
         lo, hi = self.domain
         g = float(np.hypot(*s.gravity))
         v0 = float(np.max(np.hypot(*self.v.T))) if len(self.v) else 0.0
+        if s.tank is not None:
+            v0 = max(v0, abs(float(s.tank.lid_velocity)))
         for b, body in enumerate(self.bodies):
             radius = float(np.max(np.hypot(*self.body_local[self.body_of == b].T)))
             v0 = max(v0, float(np.hypot(*body.velocity)) + abs(body.angular_velocity) * radius)

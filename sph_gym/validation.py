@@ -106,6 +106,7 @@ QUICK = {
     "oscillating_cylinder": dict(spacing=0.02),
     "channel_flow": dict(spacing=0.0125),
     "couette_flow": dict(spacing=0.0125),
+    "lid_driven_cavity": dict(spacing=0.0125),
     "wall_volume": dict(spacing=0.025),
     "torricelli": dict(spacing=0.02),
     # coupling (sph_gym.validation_coupling): 20 particles across the 0.1 m floating body
@@ -129,6 +130,7 @@ FULL = {
     "oscillating_cylinder": dict(spacing=0.01),
     "channel_flow": dict(spacing=0.00625),
     "couette_flow": dict(spacing=0.00625),
+    "lid_driven_cavity": dict(spacing=0.01),
     "wall_volume": dict(spacing=0.0125),
     "torricelli": dict(spacing=0.005),
     **{f"archimedes_{shape}_{ratio:g}": dict(shape=shape, ratio=ratio, spacing=0.0025,
@@ -1431,6 +1433,145 @@ def couette_flow(spacing: float = 0.0125, gap: float = 0.2, viscosity: float = 0
     return _sample_rows(sim, res, rows)
 
 
+# ====================================================================== lid-driven cavity
+# Ghia, Ghia & Shin (1982), Re = 100: u / U along the vertical line through the cavity's
+# centre (their table I) and v / U along the horizontal one (table II), at the heights and
+# abscissae of their grid, the walls' points left out
+GHIA_Y = (0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172, 0.5, 0.4531, 0.2813,
+          0.1719, 0.1016, 0.0703, 0.0625, 0.0547)
+GHIA_U = (0.84123, 0.78871, 0.73722, 0.68717, 0.23151, 0.00332, -0.13641, -0.20581,
+          -0.21090, -0.15662, -0.10150, -0.06434, -0.04775, -0.04192, -0.03717)
+GHIA_X = (0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047, 0.5, 0.2344, 0.2266,
+          0.1563, 0.0938, 0.0781, 0.0703, 0.0625)
+GHIA_V = (-0.05906, -0.07391, -0.08864, -0.10313, -0.16914, -0.22445, -0.24533, 0.05454,
+          0.17527, 0.17507, 0.16077, 0.12317, 0.10890, 0.10091, 0.09233)
+CAVITY_TOL = 0.05  # of the lid's speed
+
+
+@dataclass
+class CavityResult:
+    """Figures of :func:`lid_driven_cavity` (NaN where the run diverged: see ``error``)."""
+
+    spacing: float
+    size: float  # L, m
+    speed: float  # U, the lid's, m/s
+    viscosity: float  # m^2/s
+    reynolds: float  # U L / nu
+    t_end: float  # s
+    average: float  # s, the window the profiles are averaged over
+    method: str
+    viscosity_model: str
+    n_fluid: int = 0
+    steps: int = 0
+    wall_seconds: float = 0.0
+    error: str | None = None
+    u: np.ndarray = field(default_factory=lambda: np.zeros(0))  # u / U at GHIA_Y
+    v: np.ndarray = field(default_factory=lambda: np.zeros(0))  # v / U at GHIA_X
+    u_error: float = math.nan  # largest |u - u_Ghia| / U
+    v_error: float = math.nan  # largest |v - v_Ghia| / U
+    lowest_density: float = math.nan  # least rho / rho0 over the samples
+
+    name = "lid_driven_cavity"
+
+    def measures(self) -> list[Measure]:
+        ok = self.error is None and len(self.u) == len(GHIA_Y)
+        tol = f"< {100 * CAVITY_TOL:g} % of U"
+        return [
+            Measure("u on the vertical centre line, largest error", 100.0 * self.u_error,
+                    "Ghia et al. 1982, Re = 100", tol, ok and self.u_error < CAVITY_TOL,
+                    "% of U"),
+            Measure("v on the horizontal centre line, largest error", 100.0 * self.v_error,
+                    "Ghia et al. 1982, Re = 100", tol, ok and self.v_error < CAVITY_TOL,
+                    "% of U"),
+            Measure("least density over the samples, rho / rho0", self.lowest_density, "1",
+                    "reported", None),
+        ]
+
+
+def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: float = 15.0,
+                      average: float = 3.0, solver: dict | None = None,
+                      viscosity_model: str | None = "morris") -> CavityResult:
+    """The lid-driven cavity at ``reynolds`` (only 100 has reference data here): a closed
+    tank 1 m square, full of water, whose lid slides at 1 m/s (``Tank.lid_velocity``), all
+    walls no-slip (``Fluid.boundary_viscosity`` = the fluid's viscosity, ``1 / reynolds``
+    m^2/s), no gravity, from rest to ``t_end``. The velocity along the two centre lines,
+    averaged over the last ``average`` seconds (every 0.1 s; particles within a spacing of
+    the line, in bins one spacing long around each reference point), against Ghia, Ghia &
+    Shin (1982). Judged: the largest error of each, of the lid's speed (``CAVITY_TOL``).
+    The cavity is full, so it runs WCSPH (``solver`` sets other Solver fields); Morris'
+    Laplacian (``viscosity_model``), as the channel flows."""
+    if reynolds != 100.0:
+        raise ValueError(f"reference data are for Re = 100 only, got reynolds={reynolds}")
+    L, U = 1.0, 1.0
+    nu = U * L / reynolds
+    if not 0.0 < average < t_end:
+        raise ValueError(f"average ({average}) must be in (0, t_end = {t_end})")
+    scene = Scene(spacing=spacing, gravity=(0.0, 0.0),
+                  solver=Solver(**{"method": "wcsph", **(solver or {})}),
+                  tank=Tank(lo=(0.0, 0.0), hi=(L, L), lid_velocity=U),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, L))])
+    scene.fluid.viscosity = nu
+    scene.fluid.boundary_viscosity = nu
+    if viscosity_model is not None:
+        scene.fluid.viscosity_model = viscosity_model
+    sim = Simulation(scene)
+    res = CavityResult(spacing=spacing, size=L, speed=U, viscosity=nu, reynolds=reynolds,
+                       t_end=t_end, average=average, method=scene.solver.method,
+                       viscosity_model=scene.fluid.viscosity_model, n_fluid=sim.n_fluid)
+    gy, gx = np.array(GHIA_Y) * L, np.array(GHIA_X) * L
+    su, sv = np.zeros(len(gy)), np.zeros(len(gx))
+    nu_, nv_ = np.zeros(len(gy)), np.zeros(len(gx))
+    lowest = math.inf
+    samples = np.arange(t_end - average, t_end + 1e-9, 0.1)
+    with checked(sim, res):
+        for t in samples:
+            sim.advance(float(t))
+            x, v = sim.positions, sim.velocities
+            lowest = min(lowest, float(np.min(sim.densities)) / scene.fluid.density)
+            for line, ref, comp, acc, cnt in ((0, gy, 0, su, nu_), (1, gx, 1, sv, nv_)):
+                near = np.abs(x[:, line] - 0.5 * L) < spacing  # along the other axis
+                for k, p in enumerate(ref):
+                    m = near & (np.abs(x[:, 1 - line] - p) < 0.5 * spacing)
+                    acc[k] += float(np.sum(v[m, comp]))
+                    cnt[k] += np.count_nonzero(m)
+    if res.error is not None:
+        return res
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res.u, res.v = su / nu_ / U, sv / nv_ / U
+    res.u_error = float(np.nanmax(np.abs(res.u - np.array(GHIA_U))))
+    res.v_error = float(np.nanmax(np.abs(res.v - np.array(GHIA_V))))
+    res.lowest_density = lowest
+    return res
+
+
+def plot_lid_driven_cavity(res: CavityResult, path: Path) -> None:
+    """Both centre lines' profiles against Ghia et al."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+    a.plot(GHIA_U, GHIA_Y, "ks", ms=4, mfc="none", label="Ghia et al. 1982")
+    b.plot(GHIA_X, GHIA_V, "ks", ms=4, mfc="none", label="Ghia et al. 1982")
+    if len(res.u):
+        a.plot(res.u, GHIA_Y, "o-", ms=3, label="sph-gym")
+        b.plot(GHIA_X, res.v, "o-", ms=3, label="sph-gym")
+    a.set_xlabel("u / U at x = L / 2")
+    a.set_ylabel("y / L")
+    b.set_xlabel("x / L")
+    b.set_ylabel("v / U at y = L / 2")
+    for ax in (a, b):
+        ax.legend(fontsize=8)
+    fig.suptitle(f"lid-driven cavity, Re = {res.reynolds:g}, {res.method.upper()}, "
+                 f"L/dx = {res.size / res.spacing:g}: largest errors "
+                 f"{100 * res.u_error:.1f} % and {100 * res.v_error:.1f} % of U"
+                 + (" (diverged)" if res.error else ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_channel_flow(res: ChannelFlowResult, path: Path) -> None:
     """The rows' mean speed against height at each sample, with the series solution."""
     import matplotlib
@@ -1944,6 +2085,8 @@ CHECKS = {
                      "Channel flow started from rest, a periodic tank (Morris et al. 1997)"),
     "couette_flow": (couette_flow, plot_channel_flow,
                      "Couette flow started from rest, a sliding lid (Morris et al. 1997)"),
+    "lid_driven_cavity": (lid_driven_cavity, plot_lid_driven_cavity,
+                          "Lid-driven cavity, Re = 100 (Ghia, Ghia & Shin 1982)"),
     "wall_volume": (wall_volume, plot_wall_volume,
                     "Akinci boundary volumes and wall density"),
     "torricelli": (torricelli, plot_torricelli,
@@ -2057,6 +2200,16 @@ def _describe(name: str, res) -> str:
                 f"{res.steps} steps ({res.wall_seconds:.1f} s wall). Each row's mean speed at "
                 "t = " + ", ".join(f"{f:g}" for f in CHANNEL_SAMPLES)
                 + " T against the series solution at the row's mean height.")
+    if name == "lid_driven_cavity":
+        return (f"{res.method.upper()}, dx = {res.spacing:g} m (L/dx = "
+                f"{res.size / res.spacing:g}, {res.n_fluid} fluid particles), viscosity "
+                f"{res.viscosity:g} m^2/s ({res.viscosity_model!r} Laplacian) and the wall "
+                f"viscosity at it: a closed tank {res.size:g} m square, full of water, no "
+                f"gravity; its lid slides at U = {res.speed:g} m/s (Re = "
+                f"{res.reynolds:g}) from rest to t = {res.t_end:g} s; {res.steps} steps "
+                f"({res.wall_seconds:.1f} s wall). The velocity along both centre lines, "
+                f"averaged over the last {res.average:g} s, against Ghia, Ghia & Shin "
+                "(1982) at their grid's points.")
     if name == "torricelli":
         return (f"DFSPH, dx = {res.spacing:g} m ({res.n_fluid} fluid particles), viscosity "
                 f"{res.viscosity:g} m^2/s: a vessel {res.width:g} m wide, filled "

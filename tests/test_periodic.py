@@ -342,6 +342,7 @@ def test_lid_velocity_rules_and_the_sliding_lid():
     assert Scene.from_dict(scene.to_dict()).tank.lid_velocity == 0.5
     assert scene.speed_of_sound == pytest.approx(5.0)  # ten times the lid's speed
     sim = Simulation(scene)
+    assert sim.runaway_speed >= 10 * 0.5  # fluid carried at the lid's speed is no runaway
     xb0 = sim.boundary_positions.copy()
     lid = sim.vb[:, 0] != 0.0
     top = 0.4 + scene.boundary_depth
