@@ -1300,6 +1300,20 @@ class ChannelFlowResult:
         return rows
 
 
+def _no_slip_scene(spacing: float, tank: Tank, fluid_top: float, gravity, nu: float,
+                   viscosity_model: str | None, solver: dict) -> Scene:
+    """A tank filled to ``fluid_top`` with fluid of viscosity ``nu`` whose walls hold it
+    with the same viscosity (no slip), for the viscous flows of the channels and the
+    cavity; ``viscosity_model`` None keeps the scene's default."""
+    scene = Scene(spacing=spacing, gravity=gravity, solver=Solver(**solver), tank=tank,
+                  blocks=[FluidBlock(lo=tank.lo, hi=(tank.hi[0], fluid_top))])
+    scene.fluid.viscosity = nu
+    scene.fluid.boundary_viscosity = nu
+    if viscosity_model is not None:
+        scene.fluid.viscosity_model = viscosity_model
+    return scene
+
+
 def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float = 0.05,
                  speed: float = 0.2, columns: int = 24, solver: dict | None = None,
                  viscosity_model: str | None = "morris", closed: bool = False,
@@ -1333,15 +1347,10 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
                          f"({spacing:g} m)")
     force = 2.0 * nu * U / (H * H)
     width = columns * spacing
-    scene = Scene(spacing=spacing, gravity=(force, -float(vertical_gravity)),
-                  solver=Solver(**(solver or {})),
-                  tank=Tank(lo=(0.0, 0.0), hi=(width, 2.0 * H), periodic=True,
-                            closed_top=closed),
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, 2.0 * H if closed else H))])
-    scene.fluid.viscosity = nu
-    scene.fluid.boundary_viscosity = nu
-    if viscosity_model is not None:
-        scene.fluid.viscosity_model = viscosity_model
+    scene = _no_slip_scene(spacing, Tank(lo=(0.0, 0.0), hi=(width, 2.0 * H), periodic=True,
+                                         closed_top=closed),
+                           2.0 * H if closed else H, (force, -float(vertical_gravity)), nu,
+                           viscosity_model, solver or {})
     sim = Simulation(scene)
     tv = 4.0 * H * H / (math.pi**2 * nu)
     res = ChannelFlowResult(spacing=spacing, depth=H, width=width, viscosity=nu, speed=U,
@@ -1413,14 +1422,10 @@ def couette_flow(spacing: float = 0.0125, gap: float = 0.2, viscosity: float = 0
         raise ValueError(f"the Couette flow's gap ({L:g} m) must be a whole number of "
                          f"spacings ({spacing:g} m)")
     width = columns * spacing
-    scene = Scene(spacing=spacing, gravity=(0.0, -float(vertical_gravity)),
-                  solver=Solver(**{"method": "wcsph", **(solver or {})}),
-                  tank=Tank(lo=(0.0, 0.0), hi=(width, L), periodic=True, lid_velocity=U),
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(width, L))])
-    scene.fluid.viscosity = nu
-    scene.fluid.boundary_viscosity = nu
-    if viscosity_model is not None:
-        scene.fluid.viscosity_model = viscosity_model
+    scene = _no_slip_scene(spacing, Tank(lo=(0.0, 0.0), hi=(width, L), periodic=True,
+                                         lid_velocity=U),
+                           L, (0.0, -float(vertical_gravity)), nu, viscosity_model,
+                           {"method": "wcsph", **(solver or {})})
     sim = Simulation(scene)
     res = ChannelFlowResult(spacing=spacing, depth=L, width=width, viscosity=nu, speed=U,
                             force=0.0, time_scale=L * L / (math.pi**2 * nu), closed=True,
@@ -1506,14 +1511,9 @@ def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: f
     nu = U * L / reynolds
     if not 0.0 < average < t_end:
         raise ValueError(f"average ({average}) must be in (0, t_end = {t_end})")
-    scene = Scene(spacing=spacing, gravity=(0.0, 0.0),
-                  solver=Solver(**{"method": "wcsph", **(solver or {})}),
-                  tank=Tank(lo=(0.0, 0.0), hi=(L, L), lid_velocity=U),
-                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(L, L))])
-    scene.fluid.viscosity = nu
-    scene.fluid.boundary_viscosity = nu
-    if viscosity_model is not None:
-        scene.fluid.viscosity_model = viscosity_model
+    scene = _no_slip_scene(spacing, Tank(lo=(0.0, 0.0), hi=(L, L), lid_velocity=U), L,
+                           (0.0, 0.0), nu, viscosity_model,
+                           {"method": "wcsph", **(solver or {})})
     sim = Simulation(scene)
     res = CavityResult(spacing=spacing, size=L, speed=U, viscosity=nu, reynolds=reynolds,
                        t_end=t_end, average=average, method=scene.solver.method,
