@@ -1520,7 +1520,7 @@ def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: f
                        viscosity_model=scene.fluid.viscosity_model, n_fluid=sim.n_fluid)
     gy, gx = np.array(GHIA_Y) * L, np.array(GHIA_X) * L
     su, sv = np.zeros(len(gy)), np.zeros(len(gx))
-    nu_, nv_ = np.zeros(len(gy)), np.zeros(len(gx))
+    count_u, count_v = np.zeros(len(gy)), np.zeros(len(gx))
     lowest = math.inf
     samples = np.arange(t_end - average, t_end + 1e-9, 0.1)
     with checked(sim, res):
@@ -1528,7 +1528,8 @@ def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: f
             sim.advance(float(t))
             x, v = sim.positions, sim.velocities
             lowest = min(lowest, float(np.min(sim.densities)) / scene.fluid.density)
-            for line, ref, comp, acc, cnt in ((0, gy, 0, su, nu_), (1, gx, 1, sv, nv_)):
+            for line, ref, comp, acc, cnt in ((0, gy, 0, su, count_u),
+                                              (1, gx, 1, sv, count_v)):
                 near = np.abs(x[:, line] - 0.5 * L) < spacing  # along the other axis
                 for k, p in enumerate(ref):
                     m = near & (np.abs(x[:, 1 - line] - p) < 0.5 * spacing)
@@ -1537,7 +1538,7 @@ def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: f
     if res.error is not None:
         return res
     with np.errstate(invalid="ignore", divide="ignore"):
-        res.u, res.v = su / nu_ / U, sv / nv_ / U
+        res.u, res.v = su / count_u / U, sv / count_v / U
     res.u_error = float(np.nanmax(np.abs(res.u - np.array(GHIA_U))))
     res.v_error = float(np.nanmax(np.abs(res.v - np.array(GHIA_V))))
     res.lowest_density = lowest
