@@ -22,6 +22,7 @@ that contradictory arguments (named in ``scene_args``) are refused by the constr
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import inspect
 import math
@@ -263,6 +264,34 @@ class SphEnv(gym.Env):
         self._last_obs = None
         self._needs_reset = True
         self._window = None
+
+    # pickling: the task classes mix in EzPickle, which pickles the constructor's
+    # arguments and rebuilds the env from them; the registered spec (which gymnasium.make
+    # sets after the constructor) travels with them, so the copy keeps its ID
+    def __getstate__(self):
+        state = super().__getstate__()
+        return {**state, "spec": self.spec} if "_ezpickle_args" in state else state
+
+    def __setstate__(self, state):
+        if "_ezpickle_args" not in state:
+            self.__dict__.update(state)
+            return
+        state = dict(state)
+        spec = state.pop("spec", None)
+        super().__setstate__(state)
+        self.spec = spec
+
+    def __deepcopy__(self, memo):
+        """A full copy that goes on exactly as this env would: its simulation, episode and
+        random generator are copied (a human-render window is not; the copy opens its
+        own). For tree search and other planners that branch an episode. Pickling
+        (EzPickle) instead rebuilds the env from its arguments, and the result needs a
+        reset, as Gymnasium's own envs do."""
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        for key, value in self.__dict__.items():
+            new.__dict__[key] = None if key == "_window" else copy.deepcopy(value, memo)
+        return new
 
     # ---- what a task provides ---------------------------------------------------------
     n_body_obs: int = 0

@@ -219,10 +219,32 @@ def _is_seed(s) -> bool:
     return isinstance(s, (int, np.integer)) and not isinstance(s, bool) and int(s) >= 0
 
 
-def vector_entry_point(env_id: str):
-    """The ``vector_entry_point`` of ``env_id`` for gymnasium.register."""
+def vector_entry_point(env_id: str) -> str:
+    """The ``vector_entry_point`` of ``env_id`` for gymnasium.register: the name of one
+    of the module-level creators below, as a string (a closure would make the env's spec
+    impossible to pickle or to write as JSON, and every env made from it with it)."""
+    try:
+        return f"envs.vector:{_CREATORS[env_id]}"
+    except KeyError:
+        raise ValueError(f"no vector env for {env_id!r}; the sph-gym IDs are "
+                         f"{', '.join(_CREATORS)}") from None
 
-    def make(num_envs: int = 1, **kwargs) -> SphVectorEnv:
-        return SphVectorEnv(env_id, num_envs, **kwargs)
 
-    return make
+def make_float_upright(num_envs: int = 1, **kwargs) -> SphVectorEnv:
+    """``gymnasium.make_vec("SphGym/FloatUpright-v0", num_envs)``."""
+    return SphVectorEnv("SphGym/FloatUpright-v0", num_envs, **kwargs)
+
+
+def make_float_to_target(num_envs: int = 1, **kwargs) -> SphVectorEnv:
+    """``gymnasium.make_vec("SphGym/FloatToTarget-v0", num_envs)``."""
+    return SphVectorEnv("SphGym/FloatToTarget-v0", num_envs, **kwargs)
+
+
+def make_carry_cup(num_envs: int = 1, **kwargs) -> SphVectorEnv:
+    """``gymnasium.make_vec("SphGym/CarryCup-v0", num_envs)``."""
+    return SphVectorEnv("SphGym/CarryCup-v0", num_envs, **kwargs)
+
+
+_CREATORS = {"SphGym/FloatUpright-v0": make_float_upright.__name__,
+             "SphGym/FloatToTarget-v0": make_float_to_target.__name__,
+             "SphGym/CarryCup-v0": make_carry_cup.__name__}

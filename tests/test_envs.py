@@ -1,5 +1,6 @@
 """Conformance and task checks of the Gymnasium environments (envs/)."""
 
+import copy
 import pickle
 import subprocess
 import sys
@@ -113,9 +114,54 @@ def test_reset_is_cheap_and_repeatable():
 
 
 def test_pickle(env_id):
-    env = _make(env_id).unwrapped
+    """An env as gym.make gives it (with its wrappers and its spec) pickles; the copy is
+    rebuilt from its arguments (EzPickle) and runs after a reset."""
+    env = _make(env_id)
+    env.reset(seed=0)
     env2 = pickle.loads(pickle.dumps(env))
     assert env2.observation_space == env.observation_space
+    assert env2.spec == env.spec
+    obs, _ = env2.reset(seed=0)
+    assert env2.observation_space.contains(obs)
+    env2.step(env2.action_space.sample())
+
+
+def test_spec_round_trips_through_json(env_id):
+    """No callable in the registration (gymnasium cannot write one): the spec goes to JSON
+    and back, and makes the same env and the same vector env."""
+    spec = gym.spec(env_id)
+    again = gym.envs.registration.EnvSpec.from_json(spec.to_json())
+    assert again == spec
+    env = gym.make(again)
+    assert type(env.unwrapped) is type(gym.make(env_id).unwrapped)
+    vec = gym.make_vec(again, num_envs=2)
+    assert isinstance(vec, envs.SphVectorEnv) and vec.num_envs == 2
+    vec.close()
+
+
+def test_deepcopy_goes_on_as_the_original(env_id):
+    """copy.deepcopy(env) mid-episode is a full copy: the same actions give the same
+    observations, rewards and ends, bit for bit, and it shares no state with the original
+    (for planners that branch an episode)."""
+    env = _make(env_id)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+    twin = copy.deepcopy(env)
+    assert twin.unwrapped.sim is not env.unwrapped.sim
+    assert not np.shares_memory(twin.unwrapped.sim.x, env.unwrapped.sim.x)
+    actions = rng.uniform(-1, 1, (3,) + env.action_space.shape).astype(np.float32)
+    ours = [env.step(a) for a in actions]
+    x_after = env.unwrapped.sim.x.copy()
+    theirs = [twin.step(a) for a in actions]
+    for (o1, r1, te1, tr1, _), (o2, r2, te2, tr2, _) in zip(ours, theirs, strict=True):
+        assert all(np.array_equal(o1[k], o2[k]) for k in o1)
+        assert (r1, te1, tr1) == (r2, te2, tr2)
+    assert np.array_equal(env.unwrapped.sim.x, x_after)  # the twin's steps left it alone
+    # the random generator is copied too: the next unseeded resets draw the same episode
+    assert all(np.array_equal(a, b) for a, b in zip(env.reset()[0].values(),
+                                                    twin.reset()[0].values(), strict=True))
 
 
 def test_make_vec():
