@@ -465,6 +465,46 @@ class Simulation:
         if s.solver.method == "dfsph":
             self._check_free_surface()
         self._wall_nu()  # a boundary_offset that leaves no room for the wall viscosity
+        self._check_time_step()
+
+    def _check_time_step(self) -> None:
+        """Refuse, before any step, a scene whose own numbers need steps shorter than
+        ``solver.dt_min``: the time step is clamped at dt_min, and a step beyond its
+        stability limit blows up at once (a viscosity of 1e9 m^2/s threw a particle out at
+        174 m/s in step 1; a body started at 1e300 m/s overflowed the runaway check).
+        The limits are the explicit viscosity's (VISCOUS_CFL h^2 / nu) and the CFL
+        condition's for the fastest motion the scene sets (Scene.start_speed; with
+        WCSPH plus the speed of sound)."""
+        s, sv = self.scene, self.scene.solver
+        nu = self._diffusion_nu()
+        if nu > 0.0 and VISCOUS_CFL * self.h * self.h / nu < sv.dt_min:
+            if nu == float(s.fluid.viscosity):
+                which = f"fluid.viscosity = {nu:g} m^2/s"
+                most = VISCOUS_CFL * self.h * self.h / sv.dt_min
+            else:  # the wall's share of fluid.boundary_viscosity is the larger
+                ratio = nu / float(s.fluid.boundary_viscosity)
+                which = (f"fluid.boundary_viscosity = {s.fluid.boundary_viscosity:g} m^2/s "
+                         f"(a wall viscosity of {nu:g} m^2/s at this spacing)")
+                most = VISCOUS_CFL * self.h * self.h / sv.dt_min / ratio
+            raise SceneError(
+                f"{which} needs time steps of at most {VISCOUS_CFL:g} h^2 / nu = "
+                f"{VISCOUS_CFL * self.h * self.h / nu:.3g} s (the viscosity is explicit; "
+                f"h = {self.h:g} m), below solver.dt_min = {sv.dt_min:g} s: lower it (at "
+                f"most {most:.3g} m^2/s at this spacing), use a coarser spacing, or lower "
+                "solver.dt_min")
+        speed = float(s.start_speed)
+        if sv.method == "wcsph":
+            speed += self.speed_of_sound
+        if not math.isfinite(speed) or (speed > 0.0 and sv.cfl * s.spacing / speed
+                                        < sv.dt_min):
+            sound = (f" plus the speed of sound, {self.speed_of_sound:.3g} m/s"
+                     if sv.method == "wcsph" else "")
+            raise SceneError(
+                f"the scene starts at {s.start_speed:.3g} m/s{sound} (the fastest initial "
+                "velocity of its fluid blocks, bodies, lid or oscillations), which needs "
+                f"time steps of at most cfl dx / v = {sv.cfl * s.spacing / speed:.3g} s, "
+                f"below solver.dt_min = {sv.dt_min:g} s: start it slower, or lower "
+                "solver.dt_min")
 
     def _check_free_surface(self) -> None:
         """DFSPH needs fluid that can expand: refuse a scene whose fluid has no free
@@ -1151,7 +1191,7 @@ class Simulation:
         runaway speed; otherwise return the largest fluid speed at the end of the step."""
         lo, hi = self.bounds
         i, cause, top = first_bad_particle(self.x, self.v, lo[0], lo[1], hi[0], hi[1],
-                                           self.runaway_speed**2)
+                                           self.runaway_speed * self.runaway_speed)
         where = f"step {self.step_count} (t = {self.time:.6g} s)"
         if self.n_bodies:
             self._check_bodies(where)

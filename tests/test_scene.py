@@ -675,6 +675,40 @@ def test_dfsph_refuses_fluid_with_no_free_surface(body):
         assert advice in str(err.value)
 
 
+def test_a_viscosity_that_needs_steps_below_dt_min_is_refused():
+    """The explicit viscosity's stable step is VISCOUS_CFL h^2 / nu; a scene whose
+    viscosity puts it below solver.dt_min (the clamp of every step) is refused before any
+    step, with the largest viscosity the spacing allows (before, 1e9 m^2/s threw a particle
+    out at 174 m/s in step 1, with advice about cfl and dt_max)."""
+    scene = _full_tank("dfsph", top=0.5)
+    scene.fluid.viscosity = 1e9
+    with pytest.raises(SceneError, match="fluid.viscosity = 1e\\+09") as err:
+        Simulation(scene)
+    # the largest allowed: 0.03 h^2 / dt_min, h = 0.2 m
+    assert "dt_min" in str(err.value) and "at most 1.2e+03 m^2/s" in str(err.value)
+    scene.fluid.viscosity = 1000.0  # below the limit: allowed
+    Simulation(scene)
+    scene.fluid.viscosity = 0.01
+    scene.fluid.boundary_viscosity = 1e9  # the wall's share is named by its own key
+    with pytest.raises(SceneError, match="fluid.boundary_viscosity = 1e\\+09"):
+        Simulation(scene)
+
+
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_a_start_speed_that_needs_steps_below_dt_min_is_refused(method):
+    """A body started at 1e300 m/s overflowed the runaway check (an OverflowError with a
+    traceback); any start speed whose CFL step lies below solver.dt_min is now refused
+    before any step, naming the speed and dt_min."""
+    scene = _full_tank(method, top=0.5)
+    scene.bodies = [Body(parts=[Box(center=(0.5, 0.8), size=(0.2, 0.1))], density=500.0,
+                         velocity=(1e300, 0.0))]
+    with pytest.raises(SceneError, match="starts at 1e\\+300 m/s") as err:
+        Simulation(scene)
+    assert "dt_min" in str(err.value)
+    scene.bodies[0].velocity = (1.0, 0.0)
+    Simulation(scene)
+
+
 def test_wall_viscosity_refuses_a_wall_surface_above_the_first_row():
     """``fluid.boundary_viscosity`` is scaled for a linear shear through zero at the
     wall's true surface; a boundary_offset that puts that surface at or above the first
