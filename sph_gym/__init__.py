@@ -7,12 +7,13 @@
 """
 
 from . import _cache  # noqa: F401  first: Numba's cache folder (see sph_gym._cache)
+from .rigid import Body, DelayedOscillation, Oscillation
 from .scene import Fluid, FluidBlock, Output, Scene, SceneError, Solid, Solver, Tank
 from .shapes import Box, Circle, Polygon
 from .simulation import Simulation, SimulationError, StepInfo, UnresolvedBodyWarning
 
 __version__ = "0.1.0"
 
-__all__ = ["Box", "Circle", "Fluid", "FluidBlock", "Output", "Polygon", "Scene", "SceneError",
-           "Simulation", "SimulationError", "Solid", "Solver", "StepInfo", "Tank",
-           "UnresolvedBodyWarning"]
+__all__ = ["Body", "Box", "Circle", "DelayedOscillation", "Fluid", "FluidBlock", "Oscillation",
+           "Output", "Polygon", "Scene", "SceneError", "Simulation", "SimulationError", "Solid",
+           "Solver", "StepInfo", "Tank", "UnresolvedBodyWarning"]

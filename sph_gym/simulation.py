@@ -474,7 +474,8 @@ class Simulation:
         174 m/s in step 1; a body started at 1e300 m/s overflowed the runaway check).
         The limits are the explicit viscosity's (VISCOUS_CFL h^2 / nu) and the CFL
         condition's for the fastest motion the scene sets (Scene.start_speed; with
-        WCSPH plus the speed of sound)."""
+        WCSPH plus the speed of sound) and for a particle falling from rest (gravity of
+        1e200 m/s^2 threw the fluid 1e187 m in step 1)."""
         s, sv = self.scene, self.scene.solver
         nu = self._diffusion_nu()
         if nu > 0.0 and VISCOUS_CFL * self.h * self.h / nu < sv.dt_min:
@@ -505,6 +506,15 @@ class Simulation:
                 f"time steps of at most cfl dx / v = {sv.cfl * s.spacing / speed:.3g} s, "
                 f"below solver.dt_min = {sv.dt_min:g} s: start it slower, or lower "
                 "solver.dt_min")
+        g = float(np.hypot(*s.gravity))
+        # a particle falling from rest covers g dt^2 in its first step (the kick, then the
+        # drift): cfl dx at most
+        if g > 0.0 and math.sqrt(sv.cfl * s.spacing / g) < sv.dt_min:
+            raise SceneError(
+                f"gravity of {g:.3g} m/s^2 needs time steps of at most sqrt(cfl dx / |g|) = "
+                f"{math.sqrt(sv.cfl * s.spacing / g):.3g} s, below solver.dt_min = "
+                f"{sv.dt_min:g} s: lower it (at most {sv.cfl * s.spacing / sv.dt_min**2:.3g} "
+                "m/s^2 at this spacing), or lower solver.dt_min")
 
     def _check_free_surface(self) -> None:
         """DFSPH needs fluid that can expand: refuse a scene whose fluid has no free

@@ -709,6 +709,19 @@ def test_a_start_speed_that_needs_steps_below_dt_min_is_refused(method):
     Simulation(scene)
 
 
+def test_a_gravity_that_needs_steps_below_dt_min_is_refused():
+    """Gravity of 1e200 m/s^2 threw the fluid 1e187 m out in step 1 (the advice: a smaller
+    dt_max); a particle falling from rest covers g dt^2 in its first step, so a gravity
+    above cfl dx / dt_min^2 is refused before any step."""
+    scene = _full_tank("dfsph", top=0.5)
+    scene.gravity = (0.0, -1e200)
+    with pytest.raises(SceneError, match="gravity of 1e\\+200 m/s\\^2") as err:
+        Simulation(scene)
+    assert "dt_min" in str(err.value)
+    scene.gravity = (0.0, -1e6)
+    Simulation(scene)
+
+
 def test_wall_viscosity_refuses_a_wall_surface_above_the_first_row():
     """``fluid.boundary_viscosity`` is scaled for a linear shear through zero at the
     wall's true surface; a boundary_offset that puts that surface at or above the first
