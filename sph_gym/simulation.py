@@ -322,6 +322,12 @@ class Simulation:
             solids_links.append(contour_links(len(xs), closed=len(xs) > 1))
             outlines.append(solid.shape)
         self.first_body_particle = sum(len(x) for x in solids_x)
+        # the static solids' boundary particles by name, for error messages (_near_solids)
+        names = (["the tank's walls"] if s.tank is not None else []) + \
+            [f"solid[{k}]" for k in range(len(s.solids))]
+        ends = np.cumsum([len(x) for x in solids_x])
+        self._static_solids = [(name, int(end - len(x)), int(end))
+                               for name, x, end in zip(names, solids_x, ends, strict=True)]
         self._init_bodies(s.bodies, solids_x, solids_V, solids_links)
         self.xb = np.ascontiguousarray(np.concatenate(solids_x), dtype=np.float64)
         self.Vb = np.ascontiguousarray(np.concatenate(solids_V), dtype=np.float64)
@@ -1222,10 +1228,39 @@ class Simulation:
                 msg += ("fluid leaking through a wall or a blow-up: try a smaller "
                         "solver.dt_max or cfl")
         else:
-            msg = (f"{where}: fluid particle {i} at {pos} runs away at "
+            near, squeezed = self._near_solids(i)
+            msg = (f"{where}: fluid particle {i} at {pos}{near} runs away at "
                    f"{np.hypot(*self.v[i]):.3g} m/s (limit {self.runaway_speed:.3g} m/s); "
-                   "the solver is unstable: try a smaller solver.cfl or dt_max")
+                   "the solver is unstable: ")
+            msg += (f"it is squeezed between {squeezed}, in a gap too narrow for the "
+                    "fluid's few particles to leave at these steps: try a smaller "
+                    "solver.dt_max or cfl, or a finer spacing"
+                    if squeezed else "try a smaller solver.cfl or dt_max")
         raise SimulationError(msg)
+
+    def _near_solids(self, i: int) -> tuple[str, str]:
+        """For an error message about fluid particle ``i``: the solids within the kernel
+        support of it, nearest first (' (0.74 spacings from body 0, 1.01 from the tank's
+        walls)', or ''), and, if two of them are each within 1.5 spacings of it, the two
+        ('body 0 and the tank's walls': the fluid there is squeezed between solids, as
+        under a heavy body slamming onto a thin layer), else ''."""
+        dx = self.scene.spacing
+        d = np.hypot(*(self.xb - self.x[i]).T) / dx
+        found = [(float(np.min(d[a:b])), name) for name, a, b in self._static_solids
+                 if b > a and np.isfinite(np.min(d[a:b]))]
+        for b in range(self.n_bodies):
+            mine = self.body_of == b
+            if np.any(mine):
+                name = f"body {b}" + (f" ({self.bodies[b].name})" if self.bodies[b].name
+                                      else "")
+                found.append((float(np.min(d[mine])), name))
+        found = sorted(f for f in found if f[0] <= self.h / dx)
+        if not found:
+            return "", ""
+        near = ", ".join(f"{dist:.2f}" + (" spacings" if k == 0 else "") + f" from {name}"
+                         for k, (dist, name) in enumerate(found))
+        close = [name for dist, name in found if dist <= 1.5]
+        return f" ({near})", " and ".join(close[:2]) if len(close) >= 2 else ""
 
     def _check_bodies(self, where: str) -> None:
         """Raise SimulationError on a body with a NaN state, a runaway speed or spin (the

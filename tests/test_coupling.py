@@ -426,3 +426,33 @@ def test_a_diverging_body_stops_the_run_with_a_clear_error(what, message):
         sim.body_vel[0] = (0.0, 1e3)
     with pytest.raises(SimulationError, match=f"body 0 \\(crate\\).*{message}"):
         sim.step()
+
+
+def test_a_runaway_fluid_particle_names_the_solids_it_is_squeezed_between():
+    """A fluid particle that runs away says which solids lie within the kernel support of
+    it, nearest first, and when two lie within 1.5 spacings (a heavy body slamming onto a
+    layer of fluid one or two particles deep: benchmarks/slams.py) that it is squeezed
+    between them, with the advice that goes with it. Far from every solid, neither."""
+    from sph_gym.simulation import SimulationError
+
+    dx = 0.05
+    scene = Scene(spacing=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 0.3))],
+                  bodies=[Body(parts=[Box(center=(0.5, 0.8), size=(0.2, 0.2))],
+                               density=500.0, name="crate")])
+    sim = Simulation(scene)
+    i = int(np.argmin(np.hypot(sim.x[:, 0] - 0.5, sim.x[:, 1] - 0.15)))  # mid-depth
+    sim.v[i] = (0.0, 2.0 * sim.runaway_speed)
+    with pytest.raises(SimulationError, match="runs away") as err:
+        sim._check()
+    assert "spacings from" not in str(err.value) and "squeezed" not in str(err.value)
+    # the body lowered onto the floor, the particle put in the gap under it
+    sim.body_pos[0] = (0.5, 0.1 + 0.5 * dx)
+    sim._place_bodies(sim.time)
+    floor = float(np.min(sim.xb[:, 1]))
+    sim.x[i] = (0.5, floor + 1.2 * dx)
+    with pytest.raises(SimulationError, match="runs away") as err:
+        sim._check()
+    msg = str(err.value)
+    assert "spacings from" in msg and "body 0 (crate)" in msg and "the tank's walls" in msg
+    assert "squeezed between" in msg and "finer spacing" in msg, msg
