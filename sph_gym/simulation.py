@@ -1245,7 +1245,10 @@ class Simulation:
         ('body 0 and the tank's walls': the fluid there is squeezed between solids, as
         under a heavy body slamming onto a thin layer), else ''."""
         dx = self.scene.spacing
-        d = np.hypot(*(self.xb - self.x[i]).T) / dx
+        sep = self.xb - self.x[i]
+        if self.period > 0.0:  # the nearest image across a periodic tank's ends
+            sep[:, 0] -= self.period * np.round(sep[:, 0] / self.period)
+        d = np.hypot(*sep.T) / dx
         found = [(float(np.min(d[a:b])), name) for name, a, b in self._static_solids
                  if b > a and np.isfinite(np.min(d[a:b]))]
         for b in range(self.n_bodies):
