@@ -403,6 +403,12 @@ class SphEnv(gym.Env):
 
     # ---- Gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and (not isinstance(options, dict) or options):
+            # none of the tasks takes reset options: a misspelt or misplaced one would
+            # otherwise be ignored without a word
+            got = sorted(map(str, options)) if isinstance(options, dict) else short_repr(options)
+            raise ValueError(f"reset(options=...): the sph-gym envs take no reset options "
+                             f"(None or an empty dict), got {got}")
         super().reset(seed=seed)
         if self._snapshot is None:
             self._settle()

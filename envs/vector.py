@@ -76,15 +76,22 @@ class SphVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None):
         seeds = self._seeds(seed)
-        super().reset(seed=seeds[0])  # the vector env's own np_random
+        # every argument checked before anything is reset
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset(options=...) must be None or a dict, got "
+                             f"{short_repr(options)}")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
+        if options:  # the tasks take none
+            raise ValueError(f"reset(options=...): the sph-gym envs take no reset options but "
+                             f"'reset_mask', got {sorted(map(str, options))}")
         mask = np.ones(self.num_envs, bool) if mask is None else np.asarray(mask, bool)
         if mask.shape != (self.num_envs,):
             raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got "
                              f"{mask.shape}")
         if not self._started and not mask.all():
             raise ValueError("the first reset must reset every env (no reset_mask)")
+        super().reset(seed=seeds[0])  # the vector env's own np_random
         obs, infos = [None] * self.num_envs, {}
         for i, env in enumerate(self.envs):
             if mask[i]:

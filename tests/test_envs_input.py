@@ -157,6 +157,25 @@ def test_defaults_construct_without_a_simulation(env_id):
     assert gym.make(env_id).unwrapped.sim is None
 
 
+@pytest.mark.parametrize("options", [{"target": 0.3}, ["target"], "target"])
+def test_reset_refuses_options_it_does_not_take(reset_envs, options):
+    """No task takes reset options, so a misspelt or misplaced one is an error naming it
+    instead of being ignored; None and an empty dict (what SB3 and Gymnasium's vector envs
+    pass) reset as before."""
+    for env in reset_envs.values():
+        with pytest.raises(ValueError, match=r"reset\(options=...\): the sph-gym envs take "
+                                             r"no reset options .*target"):
+            env.reset(seed=0, options=options)
+        a, _ = env.reset(seed=0, options={})
+        b, _ = env.reset(seed=0)
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_vector_reset_refuses_options_it_does_not_take(vec):
+    with pytest.raises(ValueError, match=r"no reset options .*'target'"):
+        vec.reset(seed=0, options={"target": 0.3, "reset_mask": np.ones(2, bool)})
+
+
 # ---- the vector env -----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
