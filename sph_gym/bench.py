@@ -870,6 +870,11 @@ def main(argv: list[str] | None = None) -> int:
                  "--pysph-sim-time")
     if len(set(args.radii)) < len(args.radii):
         ap.error(f"--radii must not repeat a radius, got {' '.join(map(repr, args.radii))}")
+    if args.threads > _cores():
+        # more threads than cores time the scheduler, not the codes (and the peer's OpenMP
+        # and Numba's spinning threads would share the cores)
+        ap.error(f"--threads must be in 1..{_cores()} (the cores this process may use), got "
+                 f"{args.threads}")
     if not args.pysph_only:
         check_scenes(ap, "--radii", args.radii, lambda r: reference_scene(r, args.solver))
     try:

@@ -46,6 +46,7 @@ def _refused(main, argv, option, capsys, message=""):
     (["--timeout", "-5"], "--timeout", "positive"),
     (["--timeout", "nan"], "--timeout", "finite"),
     (["--threads", "0"], "--threads", "at least 1"),
+    (["--threads", "4096"], "--threads", "the cores this process may use"),
     (["--no-peer", "--peer-python", sys.executable], "--no-peer", "--peer-python"),
     (["--pysph-only", "--sim-time", "1"], "--sim-time", "--pysph-sim-time"),
 ])
