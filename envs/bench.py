@@ -147,11 +147,18 @@ def main(argv=None) -> None:
                    help="env steps timed per measurement")
     p.add_argument("--n-envs", type=_positive_int, nargs="+", default=[2, 8],
                    help="numbers of envs for the vectorised measurements")
-    p.add_argument("--threads", type=_positive_int, default=os.cpu_count(),
-                   help="threads of the compiled vector env")
+    p.add_argument("--threads", type=_positive_int, default=None,
+                   help="threads of the compiled vector env (default: all cores)")
     p.add_argument("--ids", nargs="+", default=None, help="env IDs (default: all)")
     p.add_argument("--no-cold-start", action="store_true", help="skip the compile timing")
     args = p.parse_args(argv)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+        else (os.cpu_count() or 1)
+    if args.threads is None:
+        args.threads = cores
+    if args.threads > cores:  # more would time the scheduler, not the envs
+        p.error(f"--threads must be in 1..{cores} (the cores this process may use), got "
+                f"{args.threads}")
     # this process: up to ``threads`` Numba threads for the vector env (the single env
     # uses one, its numba_threads default)
     os.environ.setdefault("NUMBA_NUM_THREADS", str(max(args.threads, 1)))

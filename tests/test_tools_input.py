@@ -99,6 +99,7 @@ def test_scaling_bench_refuses(argv, option, message, capsys):
     (["--ids", "SphGym/CarryCup-v0", "bogus"], "--ids"),
     (["--n-envs", "2", "0"], "--n-envs"),
     (["--steps", "x"], "--steps"),
+    (["--threads", "4096"], "--threads"),
 ])
 def test_env_bench_refuses(argv, option, capsys, monkeypatch):
     # envs.bench sets NUMBA_NUM_THREADS if unset: keep this process's value
