@@ -44,7 +44,7 @@ import time
 import numpy as np
 
 from .argtypes import int_at_least, non_negative_float
-from .bench import BLOCK_HI, BLOCK_LO, check_scenes, reference_scene
+from .bench import BLOCK_HI, BLOCK_LO, _cores, check_scenes, reference_scene
 
 MARK = "SPH_GYM_SCALING "
 FIXED_PASSES = 4  # neighbour lists, density + factor, non-pressure forces, drift + checks
@@ -138,7 +138,8 @@ def main(argv=None) -> None:
                                 description=__doc__.split("\n")[0])
     p.add_argument("--particles", type=int_at_least(100), nargs="+",
                    default=[1000, 4000, 16000, 64000, 100000])
-    p.add_argument("--threads", type=int_at_least(1), nargs="+", default=[1, 2])
+    p.add_argument("--threads", type=int_at_least(1), nargs="+", default=None,
+                   help="thread counts (default: 1 and 2, as far as the cores go)")
     p.add_argument("--steps", type=int_at_least(1), default=40)
     p.add_argument("--warmup-time", type=non_negative_float, default=0.1,
                    help="simulated seconds stepped untimed first")
@@ -147,6 +148,12 @@ def main(argv=None) -> None:
     if args.one is not None:
         print(MARK + json.dumps(one(args.one, args.steps, args.warmup_time)))
         return
+    cores = _cores()
+    if args.threads is None:
+        args.threads = sorted({1, min(2, cores)})
+    elif max(args.threads) > cores:  # more would time the scheduler, not the code
+        p.error(f"--threads must be in 1..{cores} (the cores this process may use), got "
+                f"{max(args.threads)}")
     check_scenes(p, "--particles", args.particles, lambda n: reference_scene(radius_for(n)))
     rows = {}
     for t in args.threads:

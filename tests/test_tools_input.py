@@ -87,6 +87,7 @@ def test_roofline_bench_refuses(argv, option, capsys):
     (["--particles", "50"], "--particles", "at least 100"),
     (["--particles", "100000000"], "--particles", "fluid particles"),
     (["--threads", "0"], "--threads", "at least 1"),
+    (["--threads", "1", "4096"], "--threads", "the cores this process may use"),
     (["--steps", "0"], "--steps", "at least 1"),
     (["--warmup-time", "nan"], "--warmup-time", "finite"),
     (["--warmup-time", "-1"], "--warmup-time", "at least 0"),
