@@ -152,21 +152,20 @@ def main(argv=None) -> None:
     p.add_argument("--ids", nargs="+", default=None, help="env IDs (default: all)")
     p.add_argument("--no-cold-start", action="store_true", help="skip the compile timing")
     args = p.parse_args(argv)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
-        else (os.cpu_count() or 1)
-    if args.threads is None:
-        args.threads = cores
-    if args.threads > cores:  # more would time the scheduler, not the envs
-        p.error(f"--threads must be in 1..{cores} (the cores this process may use), got "
-                f"{args.threads}")
     # this process: up to ``threads`` Numba threads for the vector env (the single env
-    # uses one, its numba_threads default)
-    os.environ.setdefault("NUMBA_NUM_THREADS", str(max(args.threads, 1)))
+    # uses one, its numba_threads default); set before anything imports numba (sph_gym's
+    # helpers below do), unset: numba's own default, all cores
+    if args.threads is not None:
+        os.environ.setdefault("NUMBA_NUM_THREADS", str(args.threads))
     import numba
 
     import envs  # noqa: F401
     from envs import ENV_IDS
+    from sph_gym.argtypes import check_threads, usable_cores
 
+    if args.threads is None:
+        args.threads = usable_cores()
+    check_threads(p, args.threads)
     args.threads = min(args.threads, numba.config.NUMBA_NUM_THREADS)
 
     unknown = [i for i in args.ids or () if i not in ENV_IDS]

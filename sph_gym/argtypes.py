@@ -9,6 +9,23 @@ import os
 from pathlib import Path
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity; ``os.cpu_count`` where that
+    is not known)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def check_threads(ap: argparse.ArgumentParser, threads: int) -> None:
+    """``ap.error`` for a ``--threads`` above :func:`usable_cores`: more threads than cores
+    time the scheduler, not the code."""
+    if threads > usable_cores():
+        ap.error(f"--threads must be in 1..{usable_cores()} (the cores this process may "
+                 f"use), got {threads}")
+
+
 def int_at_least(lo: int):
     """argparse type: an integer of at least ``lo``."""
     def parse(text: str) -> int:

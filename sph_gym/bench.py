@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .argtypes import int_at_least, positive_float, writable_file
+from .argtypes import check_threads, int_at_least, positive_float, usable_cores, writable_file
 from .scene import Fluid, FluidBlock, Scene, SceneError, Solver, Tank
 from .simulation import Simulation, SimulationError
 
@@ -684,13 +684,6 @@ def format_report(result: dict) -> str:
 DEFAULT_TIMEOUT = 3600.0
 
 
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
 def cpu_busy(seconds: float = 0.5) -> float | None:
     """Fraction of all CPUs' time spent busy over ``seconds`` (Linux /proc/stat), else None.
 
@@ -730,7 +723,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sim-time", type=positive_float, default=None, metavar="T",
                     help=f"simulated seconds timed per radius (default {DEFAULT_SIM_TIME:g} s, "
                          f"{FINE_SIM_TIME:g} s for r < {FINE_RADIUS:g})")
-    ap.add_argument("--threads", type=int_at_least(1), default=_cores(),
+    ap.add_argument("--threads", type=int_at_least(1), default=usable_cores(),
                     help="threads for both codes (default: all cores, %(default)s)")
     ap.add_argument("--solver", choices=("dfsph", "wcsph"), default="dfsph")
     ap.add_argument("--peer-python", default=None, metavar="PATH",
@@ -870,11 +863,7 @@ def main(argv: list[str] | None = None) -> int:
                  "--pysph-sim-time")
     if len(set(args.radii)) < len(args.radii):
         ap.error(f"--radii must not repeat a radius, got {' '.join(map(repr, args.radii))}")
-    if args.threads > _cores():
-        # more threads than cores time the scheduler, not the codes (and the peer's OpenMP
-        # and Numba's spinning threads would share the cores)
-        ap.error(f"--threads must be in 1..{_cores()} (the cores this process may use), got "
-                 f"{args.threads}")
+    check_threads(ap, args.threads)
     if not args.pysph_only:
         check_scenes(ap, "--radii", args.radii, lambda r: reference_scene(r, args.solver))
     try:

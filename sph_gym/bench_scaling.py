@@ -43,8 +43,8 @@ import time
 
 import numpy as np
 
-from .argtypes import int_at_least, non_negative_float
-from .bench import BLOCK_HI, BLOCK_LO, _cores, check_scenes, reference_scene
+from .argtypes import check_threads, int_at_least, non_negative_float, usable_cores
+from .bench import BLOCK_HI, BLOCK_LO, check_scenes, reference_scene
 
 MARK = "SPH_GYM_SCALING "
 FIXED_PASSES = 4  # neighbour lists, density + factor, non-pressure forces, drift + checks
@@ -148,12 +148,9 @@ def main(argv=None) -> None:
     if args.one is not None:
         print(MARK + json.dumps(one(args.one, args.steps, args.warmup_time)))
         return
-    cores = _cores()
     if args.threads is None:
-        args.threads = sorted({1, min(2, cores)})
-    elif max(args.threads) > cores:  # more would time the scheduler, not the code
-        p.error(f"--threads must be in 1..{cores} (the cores this process may use), got "
-                f"{max(args.threads)}")
+        args.threads = sorted({1, min(2, usable_cores())})
+    check_threads(p, max(args.threads))
     check_scenes(p, "--particles", args.particles, lambda n: reference_scene(radius_for(n)))
     rows = {}
     for t in args.threads:

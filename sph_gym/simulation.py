@@ -485,14 +485,13 @@ class Simulation:
         s, sv = self.scene, self.scene.solver
         nu = self._diffusion_nu()
         if nu > 0.0 and VISCOUS_CFL * self.h * self.h / nu < sv.dt_min:
+            most = VISCOUS_CFL * self.h * self.h / sv.dt_min  # the largest viscosity allowed
             if nu == float(s.fluid.viscosity):
                 which = f"fluid.viscosity = {nu:g} m^2/s"
-                most = VISCOUS_CFL * self.h * self.h / sv.dt_min
             else:  # the wall's share of fluid.boundary_viscosity is the larger
-                ratio = nu / float(s.fluid.boundary_viscosity)
                 which = (f"fluid.boundary_viscosity = {s.fluid.boundary_viscosity:g} m^2/s "
                          f"(a wall viscosity of {nu:g} m^2/s at this spacing)")
-                most = VISCOUS_CFL * self.h * self.h / sv.dt_min / ratio
+                most *= float(s.fluid.boundary_viscosity) / nu
             raise SceneError(
                 f"{which} needs time steps of at most {VISCOUS_CFL:g} h^2 / nu = "
                 f"{VISCOUS_CFL * self.h * self.h / nu:.3g} s (the viscosity is explicit; "
@@ -1250,13 +1249,11 @@ class Simulation:
             sep[:, 0] -= self.period * np.round(sep[:, 0] / self.period)
         d = np.hypot(*sep.T) / dx
         found = [(float(np.min(d[a:b])), name) for name, a, b in self._static_solids
-                 if b > a and np.isfinite(np.min(d[a:b]))]
+                 if b > a]
         for b in range(self.n_bodies):
             mine = self.body_of == b
             if np.any(mine):
-                name = f"body {b}" + (f" ({self.bodies[b].name})" if self.bodies[b].name
-                                      else "")
-                found.append((float(np.min(d[mine])), name))
+                found.append((float(np.min(d[mine])), self._body_name(b)))
         found = sorted(f for f in found if f[0] <= self.h / dx)
         if not found:
             return "", ""
@@ -1265,12 +1262,16 @@ class Simulation:
         close = [name for dist, name in found if dist <= 1.5]
         return f" ({near})", " and ".join(close[:2]) if len(close) >= 2 else ""
 
+    def _body_name(self, b: int) -> str:
+        """Body ``b`` as error messages name it: 'body 0', or 'body 0 (crate)'."""
+        return f"body {b}" + (f" ({self.bodies[b].name})" if self.bodies[b].name else "")
+
     def _check_bodies(self, where: str) -> None:
         """Raise SimulationError on a body with a NaN state, a runaway speed or spin (the
         speed of its farthest point), or its centre out of the domain (``bounds``)."""
         lo, hi = self.bounds
         for b in range(self.n_bodies):
-            name = f"body {b}" + (f" ({self.bodies[b].name})" if self.bodies[b].name else "")
+            name = self._body_name(b)
             state = (*self.body_pos[b], self.body_angle[b], *self.body_vel[b], self.body_omega[b])
             if not all(math.isfinite(v) for v in state):
                 raise SimulationError(f"{where}: {name} has a NaN or infinite position, angle "
