@@ -95,7 +95,7 @@ LIGHT_BODY_RATIO = 0.25
 # a dynamic body lighter than this many fluid particles is not resolved by the coupling
 # (a warning; docs/validation.md, "Light bodies")
 UNRESOLVED_BODY_PARTICLES = 0.5
-# a fluid particle this far below rest density has a free surface (_check_free_surface)
+# a fluid particle this far below rest density has a free surface (_fills_its_container)
 FREE_SURFACE_DEFICIT = 0.05
 # per step, of the pressure peak the time step follows (Solver.pressure_cfl): a spike is
 # forgotten within some ten steps (0.9^7 = 0.48), so that dt does not swing with the
@@ -163,7 +163,9 @@ class StepInfo:
     dt: float  # s
     pressure_iterations: int
     divergence_iterations: int
-    density_error: float  # mean compression max(rho/rho0 - 1, 0) the solver reached
+    # mean compression max(rho/rho0 - 1, 0) the solver reached (DFSPH, a fluid that fills
+    # its container: above the mean density, Simulation.confined)
+    density_error: float
     divergence_error: float  # mean density change per step left by the divergence solve
     max_speed: float  # m/s
     kept_out: int = 0  # fluid particles put back outside a solid after the step
@@ -190,6 +192,7 @@ class StepContext:
     coupling: Coupling
     grad_correction: np.ndarray  # (n, 6): L_xx, L_xy, L_yy, scratch (fluid.gradient_correction)
     corrected: bool  # Solver.pressure_gradient == "corrected"
+    confined: bool  # Simulation.confined: DFSPH holds the fluid's mean density
 
 
 @dataclass
@@ -468,8 +471,10 @@ class Simulation:
             if self.period > 0.0:  # no side walls
                 self._tank_particles_box[0][0] = -np.inf
                 self._tank_particles_box[1][0] = np.inf
-        if s.solver.method == "dfsph":
-            self._check_free_surface()
+        # confined: the fluid starts with no free surface (a closed tank filled to the lid),
+        # and DFSPH holds it at its mean density instead of rest density
+        # (sph_gym.solvers.dfsph._targets); decided once, from the scene's own start
+        self.confined = s.solver.method == "dfsph" and self._fills_its_container()
         self._wall_nu()  # a boundary_offset that leaves no room for the wall viscosity
         self._check_time_step()
 
@@ -521,35 +526,32 @@ class Simulation:
                 f"{sv.dt_min:g} s: lower it (at most {sv.cfl * s.spacing / sv.dt_min**2:.3g} "
                 "m/s^2 at this spacing), or lower solver.dt_min")
 
-    def _check_free_surface(self) -> None:
-        """DFSPH needs fluid that can expand: refuse a scene whose fluid has no free
-        surface (a closed tank filled to the lid), before any step. Such a fluid cannot
-        lower its mean density, so where that mean lies above the solver's tolerance (the
-        lattice it starts on already sums to 1.0009 of rest density) no pressure can meet
-        the tolerance; the solve then raises the pressure every iteration, the pressure
-        CFL shortens the steps, the increments grow as 1 / dt^2, and the fluid blows up
-        within a tenth of a second. A free surface is a particle at least
-        FREE_SURFACE_DEFICIT below rest density (at a surface a particle lacks the
-        neighbours of its missing half, some 20 % or more)."""
+    def _fills_its_container(self) -> bool:
+        """Whether the fluid starts with no free surface (a closed tank filled to the lid):
+        no fluid particle starts FREE_SURFACE_DEFICIT or more below rest density (at a
+        surface a particle lacks the neighbours of its missing half, some 20 % or more).
+        Such a fluid cannot lower its mean density: the lattice it starts on already sums
+        to 1.0009 of rest density, and its kernel sums grow as the particles leave the
+        lattice. Held at rest density as a fluid with a surface is, it blew up within a
+        tenth of a second: the solve raised the pressure every iteration, the pressure CFL
+        shortened the steps, and the increments grew as 1 / dt^2. So DFSPH holds it at
+        its mean predicted density and mean density rate instead
+        (sph_gym.solvers.dfsph._targets): it keeps the density uniform, which is all that
+        an incompressible fluid in a closed container can be asked (docs/validation.md,
+        "A fluid that fills its container")."""
         n = self.n_fluid
         if n == 0:
-            return
+            return False
         ff = find_neighbors(self.x, self.x, self.grid, self.h)
         fb = find_neighbors(self.x, self.xb, self.grid, self.hb)
         rho_hat = np.empty(n)
         density_and_factor(ff.start, ff.w, ff.gw, fb.start, fb.idx, fb.w, fb.gw, self.V,
                            self.Vb, self.mirror, rho_hat, np.empty(n),
                            np.empty(n, dtype=np.int64))
-        least = float(np.min(rho_hat))
-        if least >= 1.0 - FREE_SURFACE_DEFICIT:
-            raise SceneError(
-                f"the fluid fills its walls with no free surface (every one of its {n} "
-                f"particles starts within {FREE_SURFACE_DEFICIT:.0%} of rest density, the "
-                f"least at {least:.4f}): solver.method 'dfsph' holds fluid at rest density, "
-                "and fluid that cannot expand cannot be held there, so its pressure grows "
-                "without bound. Leave room for a free surface (at least one spacing below "
-                "the lid: fluid_block hi), open the tank's top (tank.closed_top = false), "
-                "or use solver.method = 'wcsph', which lets it compress")
+        # particles short of neighbours next to a solid lie in the gaps that cutting the
+        # fluid's lattice around a body leaves (0.77 to 0.87 next to a circle)
+        surface = (rho_hat < 1.0 - FREE_SURFACE_DEFICIT) & (np.diff(fb.start) == 0)
+        return not bool(np.any(surface))
 
     def _keep_out_params(self, depth: float) -> tuple:
         """The ``keep`` tuple of coupling.keep_fluid_out: fluid particles are held
@@ -860,7 +862,8 @@ class Simulation:
                            kappa_impulse=self.kappa_impulse, pressure=self.pressure,
                            rho0=self.rho0, speed_of_sound=self.speed_of_sound,
                            mirror=self.mirror, coupling=coupling,
-                           grad_correction=self.grad_correction, corrected=self.corrected)
+                           grad_correction=self.grad_correction, corrected=self.corrected,
+                           confined=bool(self.confined))
 
     def _densities(self) -> None:
         ff, fb = self.ff, self.fb
@@ -1029,7 +1032,7 @@ class Simulation:
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
                   bool(sv.warm_start_steps == 2), self.corrected, self._wall_nu(),
-                  self._morris())
+                  self._morris(), bool(self.confined))
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work
 
     def _grow_work(self) -> None:

@@ -217,7 +217,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     (ts_params, V, mass, mirror, rho0, h, nu, friction_nu, divergence_solver, warm,
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
      contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step, corrected,
-     wall_nu, morris) = params
+     wall_nu, morris, confined) = params
     method = int(ts_params[0])
     n_bodies = pos.shape[0]
 
@@ -247,7 +247,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
             vb, rho_hat, alpha, dt_prev, eta_div, min_it, max_it, K_div, kappa_impulse,
             rate, kappa, res, pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass,
             inv_inertia, J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step,
-            Lc, corrected)
+            Lc, corrected, confined, c_s * c_s)
     non_pressure_acceleration(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, x, v, xb, vb,
                               V, Vb, rho_hat, gx, gy, nu, friction_nu, h, acc, wall_nu, morris,
                               grid[5])
@@ -266,7 +266,8 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
             0, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, v,
             vb, rho_hat, alpha, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa,
             res, pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia,
-            J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected)
+            J_step, L_step, dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected,
+            confined, c_s * c_s)
     else:
         B = rho0 * c_s * c_s / gamma
         _tait(rho_hat, B, gamma, rho0, kappa, res)

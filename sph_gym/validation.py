@@ -1334,9 +1334,10 @@ def channel_flow(spacing: float = 0.0125, depth: float = 0.2, viscosity: float =
     lattice"). ``solver`` sets :class:`sph_gym.scene.Solver` fields.
 
     ``closed``: plane Poiseuille flow instead, between the floor and a lid ``2 depth``
-    apart, both no-slip, the channel full (no free surface: WCSPH, ``solver`` must say
-    so); its halves are the open channel's (the centre line has no shear), and
-    ``vertical_gravity`` (default 9.81 m/s^2 across the channel, downwards) may be 0."""
+    apart, both no-slip, the channel full (no free surface: DFSPH holds it at its mean
+    density, Simulation.confined); its halves are the open channel's (the centre line
+    has no shear), and ``vertical_gravity`` (default 9.81 m/s^2 across the channel,
+    downwards) may be 0."""
     H, nu, U = float(depth), float(viscosity), float(speed)
     if not (H > 0.0 and nu > 0.0 and U > 0.0 and columns >= 6):
         raise ValueError("the channel flow needs depth, viscosity and speed > 0 and "
@@ -1410,9 +1411,9 @@ def couette_flow(spacing: float = 0.0125, gap: float = 0.2, viscosity: float = 0
     rows' mean speeds are compared with the series solution, as in :func:`channel_flow`
     (judged: the largest error, of the lid's speed, ``CHANNEL_TOL``).
 
-    The channel has no free surface, so it runs WCSPH (DFSPH refuses a fluid that fills its
-    container: docs/validation.md, known items); ``solver`` sets other
-    :class:`sph_gym.scene.Solver` fields. Morris' Laplacian as in :func:`channel_flow`."""
+    The channel has no free surface: DFSPH holds it at its mean density
+    (Simulation.confined); ``solver`` sets :class:`sph_gym.scene.Solver` fields. Morris'
+    Laplacian as in :func:`channel_flow`."""
     L, nu, U = float(gap), float(viscosity), float(speed)
     if not (L > 0.0 and nu > 0.0 and U > 0.0 and columns >= 6):
         raise ValueError("the Couette flow needs gap, viscosity and speed > 0 and columns "
@@ -1425,7 +1426,7 @@ def couette_flow(spacing: float = 0.0125, gap: float = 0.2, viscosity: float = 0
     scene = _no_slip_scene(spacing, Tank(lo=(0.0, 0.0), hi=(width, L), periodic=True,
                                          lid_velocity=U),
                            L, (0.0, -float(vertical_gravity)), nu, viscosity_model,
-                           {"method": "wcsph", **(solver or {})})
+                           solver or {})
     sim = Simulation(scene)
     res = ChannelFlowResult(spacing=spacing, depth=L, width=width, viscosity=nu, speed=U,
                             force=0.0, time_scale=L * L / (math.pi**2 * nu), closed=True,
@@ -1503,8 +1504,9 @@ def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: f
     averaged over the last ``average`` seconds (every 0.1 s; particles within a spacing of
     the line, in bins one spacing long around each reference point), against Ghia, Ghia &
     Shin (1982). Judged: the largest error of each, of the lid's speed (``CAVITY_TOL``).
-    The cavity is full, so it runs WCSPH (``solver`` sets other Solver fields); Morris'
-    Laplacian (``viscosity_model``), as the channel flows."""
+    The cavity is full: DFSPH holds it at its mean density (Simulation.confined);
+    ``solver`` sets Solver fields (``{"method": "wcsph"}``, say). Morris' Laplacian
+    (``viscosity_model``), as the channel flows."""
     if reynolds != 100.0:
         raise ValueError(f"reference data are for Re = 100 only, got reynolds={reynolds}")
     L, U = 1.0, 1.0
@@ -1512,8 +1514,7 @@ def lid_driven_cavity(spacing: float = 0.0125, reynolds: float = 100.0, t_end: f
     if not 0.0 < average < t_end:
         raise ValueError(f"average ({average}) must be in (0, t_end = {t_end})")
     scene = _no_slip_scene(spacing, Tank(lo=(0.0, 0.0), hi=(L, L), lid_velocity=U), L,
-                           (0.0, 0.0), nu, viscosity_model,
-                           {"method": "wcsph", **(solver or {})})
+                           (0.0, 0.0), nu, viscosity_model, solver or {})
     sim = Simulation(scene)
     res = CavityResult(spacing=spacing, size=L, speed=U, viscosity=nu, reynolds=reynolds,
                        t_end=t_end, average=average, method=scene.solver.method,

@@ -280,16 +280,18 @@ def test_channel_flow_matches_the_series_solution(gradient):
     assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
 
 
-def test_plane_poiseuille_flow_without_hydrostatic_pressure():
-    """Plane Poiseuille flow from rest in a closed periodic channel (WCSPH, no-slip floor
-    and lid, no gravity across the channel) follows the series within 5 % of its centre
-    speed with the default push (measured 1.7 % up to t = 2 T, 3.9 % at 4 T): the lid, the
-    confined fluid and the viscosity across the period's ends. Without hydrostatic
-    pressure the lattice has no shear stiffness to speak of; with gravity across the
-    channel the same flow is 5.4 % ahead at t = 2 T (docs/validation.md, "Channel
-    flow")."""
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_plane_poiseuille_flow_without_hydrostatic_pressure(method):
+    """Plane Poiseuille flow from rest in a closed periodic channel (no-slip floor and
+    lid, no gravity across the channel) follows the series within 5 % of its centre speed
+    with the default push (measured: WCSPH 1.7 % up to t = 2 T, 3.9 % at 4 T; DFSPH, which
+    holds the full channel at its mean density, Simulation.confined, 3.3 % at 4 T at
+    depth 0.2 m): the lid, the confined fluid and the viscosity across the period's ends.
+    Without hydrostatic pressure the lattice has no shear stiffness to speak of; with
+    gravity across the channel the same flow is 5.4 % ahead at t = 2 T (docs/validation.md,
+    "Channel flow")."""
     res = channel_flow(**QUICK["channel_flow"], depth=0.1, closed=True, vertical_gravity=0.0,
-                       solver={"method": "wcsph"})
+                       solver={"method": method})
     assert res.error is None, res.error
     assert res.profile[-1].max() > 0.9 * res.speed
     assert res.max_error <= 0.05, res.sample_errors.round(4).tolist()
@@ -314,12 +316,15 @@ def test_couette_profile_solves_the_couette_problem():
         assert np.abs(u_t[1:-1] - nu * u_yy).max() < 1e-3 * np.abs(u_t).max()
 
 
-def test_couette_flow_matches_the_series_solution():
-    """Plane Couette flow from rest in a periodic channel (WCSPH, a no-slip floor and a
-    no-slip lid sliding at U, Tank.lid_velocity, no gravity) follows the series solution
-    within 5 % of U at every row and sample (measured 0.69 % at L/dx = 16, 0.63 % at 32):
-    the sliding lid drives the flow through the wall's viscosity."""
-    res = couette_flow(**QUICK["couette_flow"])
+@pytest.mark.parametrize("method", ["dfsph", "wcsph"])
+def test_couette_flow_matches_the_series_solution(method):
+    """Plane Couette flow from rest in a periodic channel (a no-slip floor and a no-slip
+    lid sliding at U, Tank.lid_velocity, no gravity) follows the series solution within
+    5 % of U at every row and sample (measured at L/dx = 16: DFSPH, which holds the full
+    channel at its mean density, Simulation.confined, 0.70 %; WCSPH 0.69 %, 0.63 % at
+    L/dx = 32): the sliding lid drives the flow through the wall's viscosity."""
+    res = couette_flow(**QUICK["couette_flow"], solver={"method": method})
+    assert res.method == method
     assert res.error is None, res.error
     assert len(res.sample_errors) == len(CHANNEL_SAMPLES)
     assert res.profile[-1, -1] > 0.8 * res.speed  # the top row is carried along

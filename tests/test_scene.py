@@ -30,6 +30,7 @@ from sph_gym import (
 )
 from sph_gym.rigid import Body, Oscillation
 from sph_gym.scene import tomllib  # the stdlib parser, or tomli on Python 3.10
+from sph_gym.solvers.dfsph import CONFINED_CREEP
 
 SCENES_DIR = Path(sph_gym.__file__).resolve().parent / "scenes"  # shipped in the package
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scene-format.md"
@@ -665,14 +666,36 @@ def _full_tank(method: str, top: float = 1.0, body: bool = False) -> Scene:
 
 
 @pytest.mark.parametrize("body", [False, True])
-def test_dfsph_refuses_fluid_with_no_free_surface(body):
-    """A closed tank filled to the lid (around a body too): DFSPH cannot hold fluid that
-    cannot expand at rest density; run anyway, it blew up within 0.1 s (step 38 at
-    dx = 0.05 m). The scene is refused with what to change, before any step."""
-    with pytest.raises(SceneError, match="no free surface") as err:
-        Simulation(_full_tank("dfsph", body=body))
-    for advice in ("closed_top", "wcsph", "fluid_block hi"):
-        assert advice in str(err.value)
+def test_dfsph_holds_a_fluid_that_fills_its_container(body):
+    """A closed tank filled to the lid (around a light box too). Held at rest density such
+    a fluid blew up within 0.1 s (step 38 at dx = 0.05 m): the lattice it starts on sums to
+    1.0009 of rest density, and it cannot expand. DFSPH holds it at its mean density
+    instead (Simulation.confined, sph_gym.solvers.dfsph._targets). Over 2 s: every solve
+    meets its tolerance, the fluid stays in the tank, its mean density creeps no further
+    than the CONFINED_CREEP that a uniform pressure then holds (_mean_pressure), its
+    pressure grows with depth as rho0 g (time-averaged slope over the last 0.5 s: measured
+    1.02 and 1.04 of it), and the box rises to the lid."""
+    scene = _full_tank("dfsph", body=body)
+    scene.spacing = 0.05
+    scene.solver.dt_max = 1e-3
+    sim = Simulation(scene)
+    assert sim.confined
+    slopes, means = [], []
+    while sim.time < 2.0:
+        info = sim.step()
+        assert info.density_error <= scene.solver.max_density_error, (sim.time, info)
+        means.append(float(np.mean(sim.rho_hat)))
+        if sim.time > 1.5:
+            y = sim.positions[:, 1]
+            mid = (y > 0.2) & (y < 0.8)
+            slopes.append(-np.polyfit(y[mid], sim.pressures[mid], 1)[0]
+                          / (scene.fluid.density * 9.81))
+    x = sim.positions
+    assert np.all((x > 0.0) & (x < 1.0))
+    assert 1.0 < min(means) and max(means) < 1.0 + CONFINED_CREEP + 0.002, max(means)
+    assert np.mean(slopes) == pytest.approx(1.0, abs=0.1), np.mean(slopes)
+    if body:  # the box's top rests against the lid
+        assert sim.body_pos[0, 1] > 0.85, sim.body_pos
 
 
 def test_a_viscosity_that_needs_steps_below_dt_min_is_refused():
@@ -748,9 +771,37 @@ def test_a_boundary_layer_too_deep_to_keep_fluid_out_is_refused():
     assert "1.31 spacings" in str(err.value)
 
 
-def test_fluid_with_a_free_surface_or_wcsph_fills_a_closed_tank():
-    Simulation(_full_tank("dfsph", top=0.9)).step()  # one row of air below the lid
-    Simulation(_full_tank("wcsph")).step()  # WCSPH compresses it
+def test_a_confined_fluid_does_not_draw_together_in_pairs():
+    """Nothing in the solves of a confined fluid holds its mean density (they keep it
+    uniform); in a full tank 10 spacings square with the "akinci" wall the particles drew
+    together in pairs, uniformly, until the mean kernel-sum density was 1.25 of rest
+    density after 2.4 s. The uniform pressure of sph_gym.solvers.dfsph._mean_pressure
+    holds it (measured: at most 1.009 over 3 s)."""
+    scene = _full_tank("dfsph")
+    scene.solver.dt_max = 1e-3
+    scene.solver.boundary_pressure = "akinci"
+    sim = Simulation(scene)
+    assert sim.confined
+    most = 0.0
+    while sim.time < 3.0:
+        sim.step()
+        most = max(most, float(np.mean(sim.rho_hat)))
+    assert most < 1.0 + CONFINED_CREEP + 0.005, most
+
+
+def test_fluid_with_a_free_surface_or_wcsph_is_not_confined():
+    """Simulation.confined is DFSPH's, for a fluid with no free surface at the start; the
+    gaps that cutting the lattice around a body leaves are no free surface."""
+    for top, method, confined in ((0.9, "dfsph", False),  # one row of air below the lid
+                                  (1.0, "wcsph", False),  # WCSPH compresses it
+                                  (1.0, "dfsph", True)):
+        sim = Simulation(_full_tank(method, top=top))
+        assert sim.confined == confined, (top, method)
+        sim.step()
+    circle = _full_tank("dfsph")
+    circle.bodies = [Body(parts=[Circle(center=(0.5, 0.5), radius=0.12)], density=500.0)]
+    circle.spacing = 0.05
+    assert Simulation(circle).confined
 
 
 def _fountain(**domain) -> Scene:

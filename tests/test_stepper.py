@@ -122,6 +122,23 @@ def test_compiled_step_is_bit_identical_to_reference_with_light_bodies():
     assert a.body_pos[0, 1] > 0.3, "the light box did not rise"
 
 
+def test_compiled_step_is_bit_identical_to_reference_in_a_full_tank(build):
+    """A fluid that fills its container (Simulation.confined: DFSPH holds its mean
+    density, with the uniform pressure of sph_gym.solvers.dfsph._mean_pressure), around a
+    light box that rises to the lid."""
+    scene = Scene(spacing=0.05, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 1.0))],
+                  bodies=[Body(parts=[Box(center=(0.5, 0.4), size=(0.2, 0.2))],
+                               density=500.0)])
+    a, b = Simulation(scene), Simulation(scene)
+    assert a.confined
+    for k in range(150):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+    assert a.body_pos[0, 1] > 0.45, "the box did not rise"
+
+
 def test_compiled_step_raises_like_reference():
     """A run that blows up (a huge load on a body) stops with the same error."""
     msgs = []

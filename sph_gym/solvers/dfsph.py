@@ -20,6 +20,16 @@ increments is kept for the next step, which applies it first to the particles it
 compressed (all of K for the density solve, half of it for the divergence solve). Iteration
 loops run in compiled code: one call per solve.
 
+A fluid that fills its container (``Simulation.confined``: a closed tank filled to the lid,
+a full periodic channel) cannot be held at rest density: the lattice it starts on sums to
+1.0009 of it, and no motion lowers the mean of a fluid that cannot expand. For it the
+solves hold, in place of 1 and 0, the mean predicted density (at least 1) and the mean
+density rate (``_targets``): the density stays uniform, and the pressure is what keeps it
+so, up to the level no incompressible fluid in a closed container has of its own (here,
+zero where the fluid is least compressed). Pushes between fluid particles do not change
+the mean of the linearised prediction, so with a free surface the mean lies below 1 and
+the target is 1: the same solve.
+
 Dynamic rigid bodies are coupled strongly: each increment's reaction on a body (Akinci
 2012, eq. 10, with the mirrored pressure) changes the body's velocity inside the iteration,
 so the fluid's next density prediction sees the body give way, as in the interlinked
@@ -52,6 +62,9 @@ from ..jit import kernel
 # decided whether the top row of a block was in the solve (a scene shifted by 3 m moved
 # differently by 1e-2 m/s after one step).
 DIVERGENCE_SURFACE = (0.7, 0.8)
+# a confined fluid's mean density may lie this far above rest density before a uniform
+# pressure holds it (_mean_pressure)
+CONFINED_CREEP = 0.01
 WARM_START = (1.0, 0.5)  # fraction of last step's K applied first, per mode
 # a solve whose mean error grows this many times above the one it started from (or that ends
 # above it) has its iterations taken back and starts again at half the Jacobi weight, at
@@ -60,18 +73,56 @@ DIVERGED_GROWTH = 4.0
 MAX_RESTARTS = 3
 
 
+@njit(cache=True)
+def _targets(rate, rho_hat, dt, confined):
+    """What the solves hold: (the density, the density rate). 1 and 0, but for a fluid
+    that fills its container (``confined``): the mean predicted density (at least 1)
+    and the mean density rate, which no pressure can change."""
+    if not confined:
+        return 1.0, 0.0
+    n = rate.shape[0]
+    sum_rate = 0.0
+    sum_rho = 0.0
+    for i in range(n):
+        sum_rate += rate[i]
+        sum_rho += rho_hat[i]
+    mean_rate = sum_rate / max(n, 1)
+    return max(sum_rho / max(n, 1) + dt * mean_rate, 1.0), mean_rate
+
+
+@njit(cache=True)
+def _mean_pressure(rho_hat, c2):
+    """The stiffness (m^2/s^2) of a uniform pressure that holds a confined fluid's mean
+    density: ``c2 (mean(rho_hat) - 1 - CONFINED_CREEP)``, and 0 below. The solves hold the
+    density uniform but cannot change its mean (:func:`_targets`); the particles' own
+    jitter raises that mean step by step, and with nothing against it they drew together
+    in pairs (a tank 10 spacings square, the "akinci" wall: 1.25 of rest density after
+    2.4 s, uniformly). A uniform pressure pushes each particle down its density gradient,
+    which parts them, as the hydrostatic pressure does in a fluid with a free surface.
+    ``c2`` is the square of the scene's speed of sound: beyond CONFINED_CREEP the mean is
+    held as WCSPH holds the density. Below it the pressure is left off: applied from rest
+    density on, it held the mean to 0.3 % and brought a full tank closer to rest, but it
+    weakened the lid-driven cavity's vortex (docs/validation.md, "A fluid that fills its
+    container")."""
+    total = 0.0
+    for i in range(rho_hat.shape[0]):
+        total += rho_hat[i]
+    return c2 * max(total / max(rho_hat.shape[0], 1) - 1.0 - CONFINED_CREEP, 0.0)
+
+
 @kernel()
-def _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res):
+def _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res, ref, ref_rate):
     """Predicted compression per particle (``res``) and the stiffness increment
     (``kappa``), ``weight`` times the one that would remove particle i's error alone.
-    mode 0: constant density; mode 1: divergence-free."""
+    mode 0: constant density ``ref``; mode 1: divergence-free (density rate ``ref_rate``);
+    see :func:`_targets`."""
     for i in prange(rate.shape[0]):
         if mode == 0:
-            e = rho_hat[i] + dt * rate[i] - 1.0
+            e = rho_hat[i] + dt * rate[i] - ref
         else:
             s = (rho_hat[i] - DIVERGENCE_SURFACE[0]) / (DIVERGENCE_SURFACE[1]
                                                        - DIVERGENCE_SURFACE[0])
-            e = dt * rate[i] * min(max(s, 0.0), 1.0)
+            e = dt * (rate[i] - ref_rate) * min(max(s, 0.0), 1.0)
         if e < 0.0:
             e = 0.0
         kappa[i] = weight * e * alpha[i] / (dt * dt if mode == 0 else dt)
@@ -108,7 +159,8 @@ def _serial_mean(a):
 def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror,
           v, vb, rho_hat, alpha, dt, eta, min_it, max_it, K, kappa_impulse, rate, kappa, res,
           pair_i, pair_s, mass, body_of, xb, pos, vel, omega, inv_mass, inv_inertia, J, L,
-          dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected):
+          dynamic_particles, ff_w, filtered, K_old, two_step, Lc, corrected, confined,
+          mean_c2):
     """One DFSPH solve (mode 0 constant density, 1 divergence-free), warm-started from
     ``K`` (last step's increments), which it replaces by this step's. Adds the applied
     pressure impulse into ``kappa_impulse``. Dynamic bodies are coupled strongly: the
@@ -119,8 +171,11 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     (``_filter_residual``, weights ``ff_w``), and ``two_step`` warm-starts from the mean
     of the last two steps' increments (``K_old`` holds the older ones). ``corrected``: the
     density rate and the push with the gradient correction ``Lc``
-    (sph_gym.fluid.gradient_correction). An attempt whose mean error grows
-    ``DIVERGED_GROWTH`` times above the one after the warm start, or ends its
+    (sph_gym.fluid.gradient_correction). ``confined``: the fluid fills its container, and
+    the solves hold its mean density and density rate (:func:`_targets`); the constant
+    density solve then also pushes with a uniform ``mean_c2 (mean(rho_hat) - 1)``
+    (:func:`_mean_pressure`). An attempt
+    whose mean error grows ``DIVERGED_GROWTH`` times above the one after the warm start, or ends its
     ``max_it`` iterations above it, is taken back (one push with the negated sum of its
     increments, which the bodies take too) and the solve starts again at half the Jacobi
     weight, at most ``MAX_RESTARTS`` times; after the last, the warm-started state stays.
@@ -137,10 +192,12 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     # warm start where the fluid is predicted to be compressed
     density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc, corrected,
                  rate)
-    _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res)
+    ref, ref_rate = _targets(rate, rho_hat, dt, confined)
+    _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res, ref, ref_rate)
     frac = WARM_START[mode] if warm else 0.0
+    level = _mean_pressure(rho_hat, mean_c2) if confined and mode == 0 else 0.0
     for i in range(n):
-        kappa[i] = frac * K[i] if res[i] > 0.0 else 0.0
+        kappa[i] = (frac * K[i] if res[i] > 0.0 else 0.0) + level
         kappa_impulse[i] += scale * kappa[i]
         K[i] = 0.0
     apply_pressure(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, mirror, kappa, scale,
@@ -155,7 +212,8 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     while True:
         density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
                      corrected, rate)
-        _residual(rate, rho_hat, alpha, dt, mode, w, kappa, res)
+        ref, ref_rate = _targets(rate, rho_hat, dt, confined)
+        _residual(rate, rho_hat, alpha, dt, mode, w, kappa, res, ref, ref_rate)
         err = _serial_mean(res)
         if it == 0:
             err0 = err
@@ -216,7 +274,8 @@ class DFSPH:
                         self._kappa, self._res, c.pair_i, c.pair_s, c.mass, c.body_of, c.xb,
                         c.pos, c.vel, c.omega, c.inv_mass, c.inv_inertia, c.J, c.L,
                         c.dynamic_particles, ff.w, bool(s.residual_filter), self.K_old,
-                        s.warm_start_steps == 2, ctx.grad_correction, ctx.corrected)
+                        s.warm_start_steps == 2, ctx.grad_correction, ctx.corrected,
+                        ctx.confined, ctx.speed_of_sound**2)
         return int(it), float(err)
 
     def state(self) -> dict[str, np.ndarray]:
