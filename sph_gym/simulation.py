@@ -97,6 +97,9 @@ LIGHT_BODY_RATIO = 0.25
 UNRESOLVED_BODY_PARTICLES = 0.5
 # a fluid particle this far below rest density has a free surface (_fills_its_container)
 FREE_SURFACE_DEFICIT = 0.05
+# ... unless it lies within this many kernel supports h of a boundary particle: then it is
+# in a gap left where the fluid's lattice was cut around a solid (_fills_its_container)
+GAP_REACH = 2.0
 # per step, of the pressure peak the time step follows (Solver.pressure_cfl): a spike is
 # forgotten within some ten steps (0.9^7 = 0.48), so that dt does not swing with the
 # pressure from step to step, but is not held for a hundred steps after it (0.995 until
@@ -529,16 +532,18 @@ class Simulation:
     def _fills_its_container(self) -> bool:
         """Whether the fluid starts with no free surface (a closed tank filled to the lid):
         no fluid particle starts FREE_SURFACE_DEFICIT or more below rest density (at a
-        surface a particle lacks the neighbours of its missing half, some 20 % or more).
-        Such a fluid cannot lower its mean density: the lattice it starts on already sums
-        to 1.0009 of rest density, and its kernel sums grow as the particles leave the
-        lattice. Held at rest density as a fluid with a surface is, it blew up within a
-        tenth of a second: the solve raised the pressure every iteration, the pressure CFL
-        shortened the steps, and the increments grew as 1 / dt^2. So DFSPH holds it at
-        its mean predicted density and mean density rate instead
-        (sph_gym.solvers.dfsph._targets): it keeps the density uniform, which is all that
-        an incompressible fluid in a closed container can be asked (docs/validation.md,
-        "A fluid that fills its container")."""
+        surface a particle lacks the neighbours of its missing half, some 20 % or more),
+        but in the gaps that cutting the fluid's lattice around a solid leaves (within
+        GAP_REACH of a boundary particle: 0.77 to 0.87 next to a circle, 0.86 two spacings
+        from a tilted box). Such a fluid cannot lower its mean density: the lattice it
+        starts on already sums to 1.0009 of rest density, and its kernel sums grow as the
+        particles leave the lattice. Held at rest density as a fluid with a surface is, it
+        blew up within a tenth of a second: the solve raised the pressure every iteration,
+        the pressure CFL shortened the steps, and the increments grew as 1 / dt^2. So
+        DFSPH holds it at its mean density instead (sph_gym.solvers.dfsph._targets): it
+        keeps the density uniform, which is all that an incompressible fluid in a closed
+        container can be asked (docs/validation.md, "A fluid that fills its
+        container")."""
         n = self.n_fluid
         if n == 0:
             return False
@@ -548,10 +553,19 @@ class Simulation:
         density_and_factor(ff.start, ff.w, ff.gw, fb.start, fb.idx, fb.w, fb.gw, self.V,
                            self.Vb, self.mirror, rho_hat, np.empty(n),
                            np.empty(n, dtype=np.int64))
-        # particles short of neighbours next to a solid lie in the gaps that cutting the
-        # fluid's lattice around a body leaves (0.77 to 0.87 next to a circle)
-        surface = (rho_hat < 1.0 - FREE_SURFACE_DEFICIT) & (np.diff(fb.start) == 0)
-        return not bool(np.any(surface))
+        short = np.nonzero(rho_hat < 1.0 - FREE_SURFACE_DEFICIT)[0]
+        if short.size == 0:
+            return True
+        if self.xb.shape[0] == 0:
+            return False
+        reach2 = (GAP_REACH * self.h) ** 2
+        for lo in range(0, short.size, 256):  # a free surface is a short particle far
+            q = self.x[short[lo:lo + 256]]    # from every solid
+            dx = separation(q[:, None, 0], self.xb[None, :, 0], self._period)
+            d2 = dx * dx + (q[:, None, 1] - self.xb[None, :, 1]) ** 2
+            if np.any(d2.min(axis=1) > reach2):
+                return False
+        return True
 
     def _keep_out_params(self, depth: float) -> tuple:
         """The ``keep`` tuple of coupling.keep_fluid_out: fluid particles are held

@@ -1179,13 +1179,16 @@ def test_get_state_set_state_continue_bit_identically():
 
 
 def test_lid_driven_cavity_matches_ghia():
-    """The lid-driven cavity at Re = 100 (WCSPH, a sliding lid, Tank.lid_velocity, no-slip
-    walls, Morris' Laplacian, L/dx = 80, 15 s from rest): the velocity along both centre
-    lines, averaged over the last 3 s, within 5 % of the lid's speed of Ghia, Ghia & Shin
-    (1982) at every point of theirs (docs/validation.md, "Lid-driven cavity")."""
+    """The lid-driven cavity at Re = 100 (DFSPH, which holds the full tank at its mean
+    density, Simulation.confined; a sliding lid, Tank.lid_velocity, no-slip walls, Morris'
+    Laplacian, L/dx = 80, 15 s from rest): the velocity along both centre lines, averaged
+    over the last 3 s, within 5 % of the lid's speed of Ghia, Ghia & Shin (1982) at every
+    point of theirs (measured 4.0 % and 4.3 %; WCSPH 3.9 % and 4.1 %; docs/validation.md,
+    "Lid-driven cavity")."""
     from sph_gym.validation import QUICK, lid_driven_cavity
 
     res = lid_driven_cavity(**QUICK["lid_driven_cavity"])
     assert res.error is None, res.error
+    assert res.method == "dfsph"
     assert not np.any(np.isnan(res.u)) and not np.any(np.isnan(res.v))
     assert res.u_error < 0.05 and res.v_error < 0.05, (res.u_error, res.v_error)

@@ -76,8 +76,9 @@ MAX_RESTARTS = 3
 @njit(cache=True)
 def _targets(rate, rho_hat, dt, confined):
     """What the solves hold: (the density, the density rate). 1 and 0, but for a fluid
-    that fills its container (``confined``): the mean predicted density (at least 1)
-    and the mean density rate, which no pressure can change."""
+    that fills its container (``confined``) whose mean predicted density lies above 1:
+    that mean and the mean density rate, which no pressure can change. (Below 1 the
+    fluid still has gaps to fill, as around a body cut out of its lattice.)"""
     if not confined:
         return 1.0, 0.0
     n = rate.shape[0]
@@ -87,7 +88,10 @@ def _targets(rate, rho_hat, dt, confined):
         sum_rate += rate[i]
         sum_rho += rho_hat[i]
     mean_rate = sum_rate / max(n, 1)
-    return max(sum_rho / max(n, 1) + dt * mean_rate, 1.0), mean_rate
+    mean_rho = sum_rho / max(n, 1) + dt * mean_rate
+    if mean_rho <= 1.0:
+        return 1.0, 0.0
+    return mean_rho, mean_rate
 
 
 @njit(cache=True)
