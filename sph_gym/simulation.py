@@ -533,17 +533,17 @@ class Simulation:
         """Whether the fluid starts with no free surface (a closed tank filled to the lid):
         no fluid particle starts FREE_SURFACE_DEFICIT or more below rest density (at a
         surface a particle lacks the neighbours of its missing half, some 20 % or more),
-        but in the gaps that cutting the fluid's lattice around a solid leaves (within
-        GAP_REACH of a boundary particle: 0.77 to 0.87 next to a circle, 0.86 two spacings
-        from a tilted box). Such a fluid cannot lower its mean density: the lattice it
-        starts on already sums to 1.0009 of rest density, and its kernel sums grow as the
-        particles leave the lattice. Held at rest density as a fluid with a surface is, it
-        blew up within a tenth of a second: the solve raised the pressure every iteration,
-        the pressure CFL shortened the steps, and the increments grew as 1 / dt^2. So
-        DFSPH holds it at its mean density instead (sph_gym.solvers.dfsph._targets): it
-        keeps the density uniform, which is all that an incompressible fluid in a closed
-        container can be asked (docs/validation.md, "A fluid that fills its
-        container")."""
+        but in the gaps that cutting the fluid's lattice around a solid or a body leaves
+        (within GAP_REACH of one of its boundary particles: 0.77 to 0.87 next to a circle,
+        0.86 two spacings from a tilted box). Such a fluid cannot lower its mean density:
+        the lattice it starts on already sums to 1.0009 of rest density, and its kernel
+        sums grow as the particles leave the lattice. Held at rest density as a fluid with
+        a surface is, it blew up within a tenth of a second: the solve raised the pressure
+        every iteration, the pressure CFL shortened the steps, and the increments grew as
+        1 / dt^2. So DFSPH holds it at its mean density instead
+        (sph_gym.solvers.dfsph._targets): it keeps the density uniform, which is all that
+        an incompressible fluid in a closed container can be asked (docs/validation.md, "A
+        fluid that fills its container")."""
         n = self.n_fluid
         if n == 0:
             return False
@@ -556,13 +556,16 @@ class Simulation:
         short = np.nonzero(rho_hat < 1.0 - FREE_SURFACE_DEFICIT)[0]
         if short.size == 0:
             return True
-        if self.xb.shape[0] == 0:
+        # the lattice is cut around the solids and bodies, not at the tank's walls
+        tank = self._static_solids[0][2] if self.scene.tank is not None else 0
+        cut = self.xb[tank:]
+        if cut.shape[0] == 0:
             return False
         reach2 = (GAP_REACH * self.h) ** 2
         for lo in range(0, short.size, 256):  # a free surface is a short particle far
-            q = self.x[short[lo:lo + 256]]    # from every solid
-            dx = separation(q[:, None, 0], self.xb[None, :, 0], self._period)
-            d2 = dx * dx + (q[:, None, 1] - self.xb[None, :, 1]) ** 2
+            q = self.x[short[lo:lo + 256]]    # from every solid and body
+            dx = separation(q[:, None, 0], cut[None, :, 0], self._period)
+            d2 = dx * dx + (q[:, None, 1] - cut[None, :, 1]) ** 2
             if np.any(d2.min(axis=1) > reach2):
                 return False
         return True

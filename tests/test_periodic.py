@@ -135,11 +135,11 @@ def test_periodic_tank_scene_rules():
     # a file says it as the builder does, and reads back the same
     again = Scene.from_dict(ok.to_dict())
     assert again.tank.periodic and again.period == ok.period
-    # DFSPH still needs a free surface: a channel filled to its lid is refused
+    # a channel filled to its lid has no free surface: DFSPH holds it at its mean density
+    # (one filled to 0.1 m of its 0.2 m is not confined)
     full = Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.2), periodic=True),
                  blocks=[FluidBlock(hi=(0.4, 0.2))])
-    with pytest.raises(SceneError, match="free surface"):
-        Simulation(full)
+    assert Simulation(full).confined and not Simulation(ok).confined
     Simulation(Scene(spacing=0.025, tank=Tank(hi=(0.4, 0.2), periodic=True),
                      blocks=[FluidBlock(hi=(0.4, 0.2))], solver=Solver(method="wcsph")))
 
