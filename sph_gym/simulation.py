@@ -97,8 +97,9 @@ LIGHT_BODY_RATIO = 0.25
 UNRESOLVED_BODY_PARTICLES = 0.5
 # a fluid particle this far below rest density has a free surface (_fills_its_container)
 FREE_SURFACE_DEFICIT = 0.05
-# ... unless it lies within this many kernel supports h of a boundary particle: then it is
-# in a gap left where the fluid's lattice was cut around a solid (_fills_its_container)
+# ... unless it lies within this many kernel supports h of a solid's or a body's boundary
+# particle: then it is in a gap left where the fluid's lattice was cut around it
+# (_fills_its_container)
 GAP_REACH = 2.0
 # per step, of the pressure peak the time step follows (Solver.pressure_cfl): a spike is
 # forgotten within some ten steps (0.9^7 = 0.48), so that dt does not swing with the

@@ -9,6 +9,7 @@ import pytest
 from sph_gym import Box, Circle, Fluid, FluidBlock, Scene, Simulation, Solid, Solver, Tank
 from sph_gym.rigid import Body, Oscillation
 from sph_gym.simulation import SimulationError
+from sph_gym.solvers.dfsph import CONFINED_CREEP
 from sph_gym.stepper import LAST_SIZE
 
 
@@ -137,6 +138,19 @@ def test_compiled_step_is_bit_identical_to_reference_in_a_full_tank(build):
         assert ia == ib, f"step {k}: {ia} != {ib}"
         assert_same(a, b, k)
     assert a.body_pos[0, 1] > 0.45, "the box did not rise"
+    # the uniform pressure acts once the mean lies CONFINED_CREEP above rest density: in a
+    # full tank 10 spacings square with the "akinci" wall from about 0.77 s on
+    scene = Scene(spacing=0.1, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+                  blocks=[FluidBlock(lo=(0.0, 0.0), hi=(1.0, 1.0))],
+                  solver=Solver(dt_max=1e-3, boundary_pressure="akinci"))
+    a, b = Simulation(scene), Simulation(scene)
+    held = 0
+    for k in range(900):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+        held += np.mean(a.rho_hat) > 1.0 + CONFINED_CREEP
+    assert held > 0, "the uniform pressure never acted"
 
 
 def test_compiled_step_raises_like_reference():

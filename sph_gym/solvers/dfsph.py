@@ -23,12 +23,13 @@ loops run in compiled code: one call per solve.
 A fluid that fills its container (``Simulation.confined``: a closed tank filled to the lid,
 a full periodic channel) cannot be held at rest density: the lattice it starts on sums to
 1.0009 of it, and no motion lowers the mean of a fluid that cannot expand. For it the
-solves hold, in place of 1 and 0, the mean predicted density (at least 1) and the mean
-density rate (``_targets``): the density stays uniform, and the pressure is what keeps it
-so, up to the level no incompressible fluid in a closed container has of its own (here,
-zero where the fluid is least compressed). Pushes between fluid particles do not change
-the mean of the linearised prediction, so with a free surface the mean lies below 1 and
-the target is 1: the same solve.
+solves hold, in place of 1 and 0, the mean predicted density (where it lies above 1) and
+the mean density rate (``_targets``): the density stays uniform, and the pressure is what
+keeps it so, up to the level no incompressible fluid in a closed container has of its own
+(here, zero where the fluid is least compressed). Pushes between fluid particles do not
+change the mean of the linearised prediction; with a free surface that mean lies below 1,
+and the same targets would be 1 and 0. Nothing in the solves then holds the mean itself;
+beyond CONFINED_CREEP above rest density a uniform pressure does (``_mean_pressure``).
 
 Dynamic rigid bodies are coupled strongly: each increment's reaction on a body (Akinci
 2012, eq. 10, with the mirrored pressure) changes the body's velocity inside the iteration,
@@ -177,9 +178,9 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     density rate and the push with the gradient correction ``Lc``
     (sph_gym.fluid.gradient_correction). ``confined``: the fluid fills its container, and
     the solves hold its mean density and density rate (:func:`_targets`); the constant
-    density solve then also pushes with a uniform ``mean_c2 (mean(rho_hat) - 1)``
-    (:func:`_mean_pressure`). An attempt
-    whose mean error grows ``DIVERGED_GROWTH`` times above the one after the warm start, or ends its
+    density solve's first push adds the uniform stiffness of :func:`_mean_pressure`
+    (``mean_c2``, the speed of sound squared). An attempt whose mean error grows
+    ``DIVERGED_GROWTH`` times above the one after the warm start, or ends its
     ``max_it`` iterations above it, is taken back (one push with the negated sum of its
     increments, which the bodies take too) and the solve starts again at half the Jacobi
     weight, at most ``MAX_RESTARTS`` times; after the last, the warm-started state stays.
