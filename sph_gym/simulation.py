@@ -1265,10 +1265,9 @@ class Simulation:
         ('body 0 and the tank's walls': the fluid there is squeezed between solids, as
         under a heavy body slamming onto a thin layer), else ''."""
         dx = self.scene.spacing
-        sep = self.xb - self.x[i]
-        if self.period > 0.0:  # the nearest image across a periodic tank's ends
-            sep[:, 0] -= self.period * np.round(sep[:, 0] / self.period)
-        d = np.hypot(*sep.T) / dx
+        # the nearest image across a periodic tank's ends, as every pass takes it
+        d = np.hypot(separation(self.xb[:, 0], self.x[i, 0], self._period),
+                     self.xb[:, 1] - self.x[i, 1]) / dx
         found = [(float(np.min(d[a:b])), name) for name, a, b in self._static_solids
                  if b > a]
         for b in range(self.n_bodies):

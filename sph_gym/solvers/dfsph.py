@@ -75,44 +75,37 @@ MAX_RESTARTS = 3
 
 
 @njit(cache=True)
-def _targets(rate, rho_hat, dt, confined):
+def _targets(rate, mean_rho_hat, dt, confined):
     """What the solves hold: (the density, the density rate). 1 and 0, but for a fluid
     that fills its container (``confined``) whose mean predicted density lies above 1:
     that mean and the mean density rate, which no pressure can change. (Below 1 the
-    fluid still has gaps to fill, as around a body cut out of its lattice.)"""
+    fluid still has gaps to fill, as around a body cut out of its lattice.)
+    ``mean_rho_hat``: the mean of rho_hat, which a solve does not change."""
     if not confined:
         return 1.0, 0.0
-    n = rate.shape[0]
-    sum_rate = 0.0
-    sum_rho = 0.0
-    for i in range(n):
-        sum_rate += rate[i]
-        sum_rho += rho_hat[i]
-    mean_rate = sum_rate / max(n, 1)
-    mean_rho = sum_rho / max(n, 1) + dt * mean_rate
+    mean_rate = _serial_mean(rate)
+    mean_rho = mean_rho_hat + dt * mean_rate
     if mean_rho <= 1.0:
         return 1.0, 0.0
     return mean_rho, mean_rate
 
 
 @njit(cache=True)
-def _mean_pressure(rho_hat, c2):
+def _mean_pressure(mean_rho_hat, c2):
     """The stiffness (m^2/s^2) of a uniform pressure that holds a confined fluid's mean
-    density: ``c2 (mean(rho_hat) - 1 - CONFINED_CREEP)``, and 0 below. The solves hold the
-    density uniform but cannot change its mean (:func:`_targets`); the particles' own
-    jitter raises that mean step by step, and with nothing against it they drew together
-    in pairs (a tank 10 spacings square, the "akinci" wall: 1.25 of rest density after
-    2.4 s, uniformly). A uniform pressure pushes each particle down its density gradient,
-    which parts them, as the hydrostatic pressure does in a fluid with a free surface.
+    density ``mean_rho_hat``: ``c2 (mean_rho_hat - 1 - CONFINED_CREEP)``, and 0 below.
+    The solves hold the density uniform but cannot change its mean (:func:`_targets`);
+    the particles' own jitter raises that mean step by step, and with nothing against it
+    they drew together in pairs (a tank 10 spacings square, the "akinci" wall: 1.25 of
+    rest density after 2.4 s, uniformly). A uniform pressure pushes each particle down its
+    density gradient, which parts them, as the hydrostatic pressure does in a fluid with a
+    free surface.
     ``c2`` is the square of the scene's speed of sound: beyond CONFINED_CREEP the mean is
     held as WCSPH holds the density. Below it the pressure is left off: applied from rest
     density on, it held the mean to 0.3 % and brought a full tank closer to rest, but it
     weakened the lid-driven cavity's vortex (docs/validation.md, "A fluid that fills its
     container")."""
-    total = 0.0
-    for i in range(rho_hat.shape[0]):
-        total += rho_hat[i]
-    return c2 * max(total / max(rho_hat.shape[0], 1) - 1.0 - CONFINED_CREEP, 0.0)
+    return c2 * max(mean_rho_hat - 1.0 - CONFINED_CREEP, 0.0)
 
 
 @kernel()
@@ -197,10 +190,11 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     # warm start where the fluid is predicted to be compressed
     density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc, corrected,
                  rate)
-    ref, ref_rate = _targets(rate, rho_hat, dt, confined)
+    mean_rho_hat = _serial_mean(rho_hat) if confined else 1.0
+    ref, ref_rate = _targets(rate, mean_rho_hat, dt, confined)
     _residual(rate, rho_hat, alpha, dt, mode, weight, kappa, res, ref, ref_rate)
     frac = WARM_START[mode] if warm else 0.0
-    level = _mean_pressure(rho_hat, mean_c2) if confined and mode == 0 else 0.0
+    level = _mean_pressure(mean_rho_hat, mean_c2) if confined and mode == 0 else 0.0
     for i in range(n):
         kappa[i] = (frac * K[i] if res[i] > 0.0 else 0.0) + level
         kappa_impulse[i] += scale * kappa[i]
@@ -217,7 +211,7 @@ def solve(mode, warm, weight, ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, 
     while True:
         density_rate(ff_start, ff_idx, ff_gw, fb_start, fb_idx, fb_gw, V, Vb, v, vb, Lc,
                      corrected, rate)
-        ref, ref_rate = _targets(rate, rho_hat, dt, confined)
+        ref, ref_rate = _targets(rate, mean_rho_hat, dt, confined)
         _residual(rate, rho_hat, alpha, dt, mode, w, kappa, res, ref, ref_rate)
         err = _serial_mean(res)
         if it == 0:
