@@ -41,13 +41,25 @@ DENSITY_OBS_MAX = 2.0  # density grid: fraction of rest density, clipped to [0, 
 
 
 def default_solver() -> Solver:
-    """Solver settings for fast training at coarse spacing (measured, see envs/bench.py):
-    dt_max 0.01 s; the pressure term of the CFL condition at 0.8 (at 0 the time step
-    reaches dt_max and the water's bottom rows never settle: 0.3 m/s jitter at rest; at 0.8
-    the fluid settles to ~0.02 m/s with ~7.7 substeps per 0.05 s); 1 % mean compression,
-    reached in 2-4 DFSPH iterations instead of 10-20 at 0.1 %."""
+    """Solver settings for fast training at coarse spacing (measured: envs/bench.py,
+    benchmarks/env_wall.py):
+
+    - ``dt_max`` 0.01 s, and the pressure term of the CFL condition at 0.8 (at 0 the time
+      step reaches ``dt_max`` and the water's bottom rows never settle: 0.3 m/s jitter at
+      rest), about 7 substeps per 0.05 s;
+    - 1 % mean compression, reached in 2-4 DFSPH iterations instead of 10-20 at 0.1 %;
+    - the ``"akinci"`` wall with its recommended settings (``residual_filter``,
+      ``warm_start_steps = 2``; docs/validation.md, "The recommended settings for the
+      "akinci" wall"). Its walls do no work on the water, where the simulator's default
+      mirrored wall does, so the water an env settles moves at half its speed or less
+      (rms 0.022 against 0.050 m/s in FloatUpright-v0, 0.011 against 0.040 m/s in
+      CarryCup-v0), at 0.92 times its env steps per second. The simulator keeps the
+      mirrored wall for a heavy body resting on the floor, which the ``"akinci"`` wall
+      leaves on a film of water (docs/validation.md, "A heavy body may rest on one row of
+      fluid"); no env rests a body on the floor."""
     return Solver(dt_max=0.01, pressure_cfl=0.8, max_density_error=0.01,
-                  max_divergence_error=0.01)
+                  max_divergence_error=0.01, boundary_pressure="akinci", residual_filter=True,
+                  warm_start_steps=2)
 
 
 # ------------------------------------------------------------------------- validation

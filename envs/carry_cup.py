@@ -108,7 +108,7 @@ class CarryCupEnv(SphEnv, EzPickle):
     | `control_period` | 0.05 | s per env step (`render_fps` = 1 / it) |
     | `tank_size` | (1.5, 0.5) | m |
     | `cup_inner_size` | (0.2, 0.11) | inside width and wall height above the bottom, m |
-    | `cup_wall` | 0.03 | wall and bottom thickness, m; over 1.23 spacings (default wall) |
+    | `cup_wall` | 0.03 | wall and bottom thickness, m; over 0.27 spacings (the envs' wall) |
     | `cup_density` | 500.0 | kg/m^3 (7.2 kg per metre at the defaults) |
     | `fill_height` | 0.08 | water height in the cup, m (16 kg per metre) |
     | `hold_height` | 0.15 | height of the cup's underside above the floor at the start, m |

@@ -277,8 +277,8 @@ def test_bad_options_other_envs():
     with pytest.raises(ValueError, match="target_range"):
         gym.make("SphGym/FloatToTarget-v0", target_range=(0.5, 0.3))
     # a cup wall one particle samples would let the water through
-    with pytest.raises(ValueError, match="cup_wall 0.03 m is too thin for spacing 0.025"):
-        gym.make("SphGym/CarryCup-v0", spacing=0.025)
+    with pytest.raises(ValueError, match="cup_wall 0.005 m is too thin for spacing 0.025"):
+        gym.make("SphGym/CarryCup-v0", spacing=0.025, cup_wall=0.005)
 
 
 def test_step_before_reset_and_divergence():
@@ -380,8 +380,9 @@ def test_float_rests_at_archimedes_draft(eid):
     level is the one the fluid's volume fills (validation_coupling.still_water_level,
     as in the Archimedes checks), not the nominal water_depth: the particles left out
     where the float and the walls are put it 0.5 to 0.7 cm lower at the envs' 3 cm
-    spacing (measured, seed 0: the float 0.37 and -0.01 cm from it here; against the
-    nominal depth -0.37 and -0.58 cm)."""
+    spacing (measured, seed 0, with the envs' "akinci" wall: the float -0.58 and
+    -0.31 cm from it here, against the nominal depth -1.23 and -0.80 cm; with the
+    mirrored wall, before 2026-12-18, +0.37 and -0.01 cm)."""
     env = _make(eid).unwrapped
     env.reset(seed=0)
     level = still_water_level(env.sim, env.tank_size[0])
