@@ -53,7 +53,7 @@ def default_solver() -> Solver:
       "akinci" wall"). Its walls do no work on the water, where the simulator's default
       mirrored wall does, so the water an env settles moves at half its speed or less
       (rms 0.022 against 0.050 m/s in FloatUpright-v0, 0.011 against 0.040 m/s in
-      CarryCup-v0), at 0.92 times its env steps per second. The simulator keeps the
+      CarryCup-v0), at 0.86 to 0.95 times its env steps per second. The simulator keeps the
       mirrored wall for a heavy body resting on the floor, which the ``"akinci"`` wall
       leaves on a film of water (docs/validation.md, "A heavy body may rest on one row of
       fluid"); no env rests a body on the floor."""
