@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 import envs  # noqa: F401  registers the IDs
+from envs.record import upright  # the PD controller that holds the float upright
 from sph_gym.validation_coupling import still_water_level
 
 SETTINGS = {
@@ -39,12 +40,6 @@ SETTINGS = {
                                  warm_start_steps=2),
 }
 FLOATS = ("SphGym/FloatUpright-v0", "SphGym/FloatToTarget-v0")
-
-
-def upright(obs) -> np.ndarray:
-    """FloatUpright-v0's torque that holds the float upright (PD on the tilt)."""
-    s, c, w = obs["body"][4], obs["body"][5], obs["body"][6] * 5.0
-    return np.array([np.clip(-(6.0 * np.arctan2(s, c) + 1.0 * w), -1, 1), 0.0], np.float32)
 
 
 def settled_and_diverged(env_id: str, solver: dict, episodes: int) -> tuple[float, int, int]:
