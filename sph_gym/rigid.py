@@ -378,11 +378,51 @@ CONTACT_TOLERANCE = 1e-6
 
 
 @njit(cache=True)
+def film_particles(fb_start, fb_idx, body_of, flags):
+    """Marks (``flags[k] = True``) every boundary particle k that a fluid particle sees
+    (within the boundary kernel's support) together with a particle of another solid: the
+    solids' particles across a film of fluid between a dynamic body and another solid.
+    ``fb_start``, ``fb_idx``: the fluid particles' boundary neighbour lists. Static solids
+    and the tank's walls are one solid (``body_of`` -1); the contacts are only those of
+    dynamic bodies."""
+    flags[:] = False
+    for i in range(fb_start.shape[0] - 1):
+        lo, hi = fb_start[i], fb_start[i + 1]
+        if hi - lo < 2:
+            continue
+        first = body_of[fb_idx[lo]]
+        two = False
+        for s in range(lo + 1, hi):
+            if body_of[fb_idx[s]] != first:
+                two = True
+                break
+        if two:
+            for s in range(lo, hi):
+                flags[fb_idx[s]] = True
+
+
+@njit(cache=True)
+def contact_distances(point, surface, film, d0, d_film):
+    """The distance between the sampled surfaces at which each contact holds its two
+    solids: ``d0`` (their true surfaces touch), or ``d_film`` where fluid lies between them
+    (``film``, :func:`film_particles`, at either particle) and ``d_film > d0``: a film of
+    fluid thinner than the sampling resolves is not squeezed out, it carries the load as a
+    contact (docs/validation.md, "A heavy body may rest on one row of fluid")."""
+    out = np.full(point.shape[0], d0)
+    if d_film > d0:
+        for c in range(point.shape[0]):
+            if film[point[c]] or film[surface[c]]:
+                out[c] = d_film
+    return out
+
+
+@njit(cache=True)
 def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
-                     inv_inertia, friction, d0, dt, iterations, bias, period=None):
+                     inv_inertia, friction, dist, dt, iterations, bias, period=None):
     """Sequential impulses (Catto 2005) on the contacts of :func:`contact_constraints`:
     particle point[c] at separation sep[c] < d0 from the surface of surface[c]'s solid,
-    along that surface's outward normal normal[c].
+    along that surface's outward normal normal[c]; ``dist[c]`` is the contact's d0
+    (:func:`contact_distances`).
 
     Each contact pushes along n so that the normal relative velocity at the particle is at
     least ``bias * (d0 - d) / dt`` for an overlap (d < d0; Baumgarte: the overlap is removed
@@ -422,7 +462,7 @@ def contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, 
                 continue
             vn = (vax - vbx) * nx + (vay - vby) * ny
             old = jn[c]
-            gap = d0 - sep[c]
+            gap = dist[c] - sep[c]
             target = min(bias * gap / dt, CONTACT_PUSH_SPEED) if gap > 0.0 else gap / dt
             jn[c] = max(old + (target - vn) / kn, 0.0)
             dj = jn[c] - old

@@ -48,8 +48,15 @@ SOLVERS = ("dfsph", "wcsph")
 # particles, in fluid spacings (None: sph_gym.boundary.balanced_wall_support).
 PRESSURE_GRADIENTS = ("symmetric", "corrected")  # Solver.pressure_gradient
 BOUNDARY_MODELS = {
-    "akinci": {"mirror": 1.0, "sampling": 0.5, "support": None},
-    "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0},
+    # film: the thinnest film of fluid (m / spacing, between the true surfaces) that keeps
+    # two solids apart, or None. The "akinci" wall holds a row of fluid between two solids
+    # at rest density and never lets it drain, so the row carried a heavy body's weight and
+    # the body slid on it with the tank's slosh; solids with fluid between them touch when
+    # their true surfaces are this far apart, and the contact carries the load
+    # (rigid.contact_distances; docs/validation.md, "A heavy body may rest on one row of
+    # fluid"). The mirrored wall's doubled push drains such films, and its bodies touch.
+    "akinci": {"mirror": 1.0, "sampling": 0.5, "support": None, "film": 1.25},
+    "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0, "film": None},
 }
 # The SPH Laplacians of the viscous terms (Fluid.viscosity_model), by their index in the
 # compiled step

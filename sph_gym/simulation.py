@@ -66,7 +66,9 @@ from .rigid import (
     DelayedOscillation,
     Oscillation,
     contact_constraints,
+    contact_distances,
     contact_impulses,
+    film_particles,
     place_particles,
     reduce_to_bodies,
 )
@@ -412,8 +414,13 @@ class Simulation:
         # distance in front of a segment of another solid (at most ``spacing`` long) is
         # within contact_radius of the segment's first end
         self.contact_distance = 2.0 * offset
+        # with fluid between them, solids of a boundary model that leaves films touch
+        # when their true surfaces are its film thickness apart (0: the model has none)
+        film = BOUNDARY_MODELS[s.solver.boundary_pressure]["film"]
+        self.film_distance = 0.0 if film is None else 2.0 * offset + film * dx
         self.contact_iterations = int(math.ceil(CONTACT_ITERATIONS * dx / sampling - 1e-9))
-        self.contact_reach = (1.0 + CONTACT_MARGIN) * self.contact_distance
+        self.contact_reach = (1.0 + CONTACT_MARGIN) * max(self.contact_distance,
+                                                          self.film_distance)
         self.contact_radius = math.sqrt(self.contact_reach**2 + dx * dx) * (1.0 + 1e-9)
         r = self.contact_radius
         if r <= self.h:
@@ -789,9 +796,13 @@ class Simulation:
                                                           self.contact_reach, period)
         if len(point) == 0:
             return
+        film = np.zeros(len(self.xb), dtype=np.bool_)
+        if self.film_distance > d0:
+            film_particles(self.fb.start, self.fb.idx, self.body_of, film)
+        dist = contact_distances(point, surface, film, d0, self.film_distance)
         contact_impulses(point, surface, normal, sep, self.body_of, self.xb, self.body_pos,
                          self.body_vel, self.body_omega, self.body_inv_mass,
-                         self.body_inv_inertia, self.body_friction, d0, dt,
+                         self.body_inv_inertia, self.body_friction, dist, dt,
                          self.contact_iterations, CONTACT_BIAS, period)
 
     def _may_touch(self, d0: float) -> bool:
@@ -1050,7 +1061,7 @@ class Simulation:
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
                   bool(sv.warm_start_steps == 2), self.corrected, self._wall_nu(),
-                  self._morris(), bool(self.confined))
+                  self._morris(), bool(self.confined), float(self.film_distance))
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work
 
     def _grow_work(self) -> None:

@@ -47,7 +47,9 @@ from .neighbors import _build, _build_into, counting_sort, counting_sort_into, s
 from .rigid import (
     DYNAMIC,
     contact_constraints,
+    contact_distances,
     contact_impulses,
+    film_particles,
     place_particles,
     reduce_to_bodies,
 )
@@ -130,9 +132,12 @@ def may_touch(pos, radius, kind, d0, box, period):
 
 
 @kernel(parallel=False)
-def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box):
+def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box, fb_start,
+             fb_idx, d_film):
     """Simulation._contacts: body-wall and body-body contacts of dynamic bodies, along the
-    solids' surface normals (rigid.contact_constraints); ``cgrid`` is the contact grid."""
+    solids' surface normals (rigid.contact_constraints); ``cgrid`` is the contact grid;
+    ``fb_start``, ``fb_idx`` the fluid's boundary neighbours, which tell the contacts
+    through a film (rigid.contact_distances, at ``d_film``)."""
     (xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, nxt,
      prv) = bnd
     (pos, angle, vel, omega, inv_mass, inv_inertia, kind, friction, force, force_point,
@@ -168,8 +173,12 @@ def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box):
                                                       reach, period)
     if point.shape[0] == 0:
         return
+    film = np.zeros(xb.shape[0], dtype=np.bool_)
+    if d_film > d0:
+        film_particles(fb_start, fb_idx, body_of, film)
+    dist = contact_distances(point, surface, film, d0, d_film)
     contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
-                     inv_inertia, friction, d0, dt, iterations, bias, period)
+                     inv_inertia, friction, dist, dt, iterations, bias, period)
 
 
 @njit(cache=True)
@@ -217,7 +226,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     (ts_params, V, mass, mirror, rho0, h, nu, friction_nu, divergence_solver, warm,
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
      contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step, corrected,
-     wall_nu, morris, confined) = params
+     wall_nu, morris, confined, d_film) = params
     method = int(ts_params[0])
     n_bodies = pos.shape[0]
 
@@ -282,7 +291,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
                               friction_impulse)
             kick_bodies(dt, friction_impulse, gx, gy, bnd, bodies)
         contacts(dt, bnd, bodies, cgrid, d0, reach, radius, contact_iterations, contact_bias,
-                 box)
+                 box, fb_start, fb_idx, d_film)
         for b in range(n_bodies):
             if kind[b] == DYNAMIC:
                 pos[b, 0] += dt * vel[b, 0]

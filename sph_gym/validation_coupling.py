@@ -281,10 +281,12 @@ class RestingResult:
         ]
 
 
-def resting(ratio: float = 3.0, spacing: float = 0.02, t_end: float = 3.0) -> RestingResult:
-    """A tilted box denser than the fluid dropped in a tank: it must sink, come to rest on
-    the floor without entering it, and no fluid particle may ever be inside it."""
-    part = Box(center=(0.1, 0.45), size=(0.2, 0.1), angle=0.3)
+def resting(ratio: float = 3.0, spacing: float = 0.02, t_end: float = 3.0,
+            angle: float = 0.3) -> RestingResult:
+    """A box denser than the fluid, tilted by ``angle`` (rad), dropped in a tank: it must
+    sink, come to rest on the floor without entering it, and no fluid particle may ever be
+    inside it."""
+    part = Box(center=(0.1, 0.45), size=(0.2, 0.1), angle=angle)
     scene = Scene(spacing=spacing, tank=Tank(lo=(-0.6, 0.0), hi=(0.6, 0.9)),
                   blocks=[FluidBlock(lo=(-0.6, 0.0), hi=(0.6, 0.6))],
                   bodies=[Body(parts=[part], density=ratio * 1000.0)])

@@ -9,6 +9,7 @@ import pytest
 
 from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
 from sph_gym.rigid import Body, Oscillation
+from sph_gym.scene import BOUNDARY_MODELS
 from sph_gym.validation_coupling import (
     MOMENTUM_TOL,
     archimedes,
@@ -350,6 +351,51 @@ def test_a_heavy_box_lands_with_the_akinci_wall_and_the_corrected_push():
     assert res.error is None, res.error
     assert res.fluid_inside == 0
     assert res.min_gap > 0.75, res.min_gap
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.3])
+def test_a_heavy_box_on_the_akinci_wall_rests_on_its_film(angle):
+    """The resting check's box (density ratio 3) with the "akinci" wall and its
+    recommended settings (the envs' wall). The one row of fluid it lands on never drains;
+    it carried the box's weight, and the box slid on it with the tank's slosh (0.027 and
+    0.018 m/s at 2 s, released at 0 and 0.3 rad). The contacts through a film now hold
+    the box where its true surface is the film's thickness above the floor's, and their
+    friction holds it (measured: at rest to 1e-12 m/s)."""
+    from sph_gym.scene import solver_defaults
+
+    with solver_defaults(boundary_pressure="akinci", residual_filter=True, warm_start_steps=2):
+        res = resting(ratio=3.0, spacing=0.025, t_end=2.0, angle=angle)
+    assert res.error is None, res.error
+    assert res.final_speed < 1e-3, res.final_speed
+    assert res.fluid_inside == 0
+    # it lies flat, its lowest particles the film distance above the floor's (spacings)
+    layer_gap = res.gap[-1] * 2.0 * res.layer_depth
+    film = 2.0 * res.layer_depth + BOUNDARY_MODELS["akinci"]["film"]
+    assert layer_gap == pytest.approx(film, abs=0.01), (layer_gap, film)
+
+
+def test_contacts_through_a_film_are_told_from_dry_ones():
+    """film_particles marks the boundary particles a fluid particle sees together with a
+    particle of another solid; contact_distances gives those contacts the film's
+    distance. A fluid particle next to one solid only, or next to the tank's walls and a
+    static solid (one solid, body -1), marks nothing."""
+    from sph_gym.rigid import contact_distances, film_particles
+
+    body_of = np.array([-1, -1, 0, 0, 1, -1], dtype=np.int64)
+    # fluid 0 sees walls 0, 1 and body 0's particle 2; fluid 1 sees body 0 only; fluid 2
+    # sees the wall 1 and the static 5; fluid 3 sees bodies 0 and 1 (3 and 4)
+    fb_start = np.array([0, 3, 4, 6, 8], dtype=np.int64)
+    fb_idx = np.array([0, 1, 2, 3, 1, 5, 3, 4], dtype=np.int32)
+    flags = np.ones(6, dtype=np.bool_)
+    film_particles(fb_start, fb_idx, body_of, flags)
+    assert flags.tolist() == [True, True, True, True, True, False]
+    point = np.array([2, 3, 2, 0], dtype=np.int64)
+    surface = np.array([0, 4, 5, 5], dtype=np.int64)
+    flags[:] = [False, False, True, False, False, False]
+    assert contact_distances(point, surface, flags, 0.5, 2.0).tolist() == [2.0, 0.5, 2.0,
+                                                                          0.5]
+    # a model without films (d_film 0) keeps d0 everywhere
+    assert contact_distances(point, surface, flags, 0.5, 0.0).tolist() == [0.5] * 4
 
 
 def _slam(ratio: float, y0: float, **solver) -> Simulation:
