@@ -54,9 +54,9 @@ def default_solver() -> Solver:
       mirrored wall does, so the water an env settles moves at half its speed or less
       (rms 0.022 against 0.050 m/s in FloatUpright-v0, 0.011 against 0.040 m/s in
       CarryCup-v0), at 0.86 to 0.95 times its env steps per second. The simulator keeps the
-      mirrored wall for a heavy body resting on the floor, which the ``"akinci"`` wall
-      leaves on a film of water (docs/validation.md, "A heavy body may rest on one row of
-      fluid"); no env rests a body on the floor."""
+      mirrored wall for what the ``"akinci"`` wall does worse elsewhere (docs/validation.md,
+      "Contacts through a film": its drag on fluid gliding along it, Torricelli's
+      discharge, a lid-driven cavity)."""
     return Solver(dt_max=0.01, pressure_cfl=0.8, max_density_error=0.01,
                   max_divergence_error=0.01, boundary_pressure="akinci", residual_filter=True,
                   warm_start_steps=2)

@@ -165,6 +165,12 @@ class Measure:
     passed: bool | None  # None: reported, not judged
     unit: str = ""
 
+    def __post_init__(self) -> None:
+        # a comparison of numpy figures gives numpy's bool, which ``is False`` never is:
+        # a failed figure would have counted as passed
+        if self.passed is not None:
+            self.passed = bool(self.passed)
+
     def value_text(self) -> str:
         if isinstance(self.value, (bool, np.bool_)):
             return "yes" if self.value else "no"

@@ -450,8 +450,11 @@ def crowd(spacing: float = 0.0125, t_end: float = 20.0) -> CrowdResult:
     res.final_y = sim.body_pos[:, 1].copy()
     res.final_speed = np.hypot(*sim.body_vel.T)
     res.level = still_water_level(sim, W)
-    # the heavy circle resting on the floor: its centre one radius above the true floor
-    res.floor_y = np.array([0.5 * s if r >= 1.0 else math.nan for r in ratios])
+    # the heavy circle resting on the floor: its centre one radius above the true floor,
+    # and a film's thickness more where the boundary model's solids touch through the
+    # water between them (Simulation.film_distance)
+    film = max(sim.film_distance - sim.contact_distance, 0.0)
+    res.floor_y = np.array([0.5 * s + film if r >= 1.0 else math.nan for r in ratios])
     res.time, res.body_y = np.array(ts), np.array(ys)
     return res
 

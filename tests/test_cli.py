@@ -171,3 +171,18 @@ def test_missing_delegate_is_an_error_not_a_crash(command, module, monkeypatch, 
     monkeypatch.setitem(sys.modules, module, None)  # import raises ModuleNotFoundError
     assert main([command]) == 2
     assert module in capsys.readouterr().err
+
+
+def test_a_figure_judged_with_numpy_fails_its_check():
+    """A Measure's ``passed`` from a comparison of numpy figures is numpy's bool, which
+    ``is False`` never is: a check whose heavy body missed the floor read "pass" with a
+    FAIL row in its report. It is a Python bool now, and the check fails."""
+    from types import SimpleNamespace
+
+    from sph_gym.validation import Measure, passed
+
+    m = Measure("x", 1.0, "0", "< 0.5", np.float64(1.0) < 0.5)
+    assert m.passed is False
+    assert Measure("y", 1.0, "0", "reported", None).passed is None
+    result = SimpleNamespace(error=None, measures=lambda: [m])
+    assert not passed(result)
