@@ -419,10 +419,13 @@ class Simulation:
         film = BOUNDARY_MODELS[s.solver.boundary_pressure]["film"]
         self.film_distance = 0.0 if film is None else 2.0 * offset + film * dx
         self.contact_iterations = int(math.ceil(CONTACT_ITERATIONS * dx / sampling - 1e-9))
-        self.contact_reach = (1.0 + CONTACT_MARGIN) * max(self.contact_distance,
-                                                          self.film_distance)
+        self.contact_reach = (1.0 + CONTACT_MARGIN) * self.contact_distance
         self.contact_radius = math.sqrt(self.contact_reach**2 + dx * dx) * (1.0 + 1e-9)
-        r = self.contact_radius
+        # the same for contacts through a film, searched only when a body has one
+        self.film_reach = (1.0 + CONTACT_MARGIN) * self.film_distance
+        self.film_radius = (math.sqrt(self.film_reach**2 + dx * dx) * (1.0 + 1e-9)
+                            if self.film_distance > 0.0 else 0.0)
+        r = max(self.contact_radius, self.film_radius)
         if r <= self.h:
             self._contact_grid = self.grid
         elif self.period > 0.0:
@@ -775,12 +778,21 @@ class Simulation:
             return
         # the velocities of body particles are those after the fluid's impulse
         d0 = self.contact_distance
-        if not self._may_touch(self.contact_radius):
+        if not self._may_touch(max(self.contact_radius, self.film_radius)):
+            return
+        film = np.zeros(len(self.xb), dtype=np.bool_)
+        wet = False
+        if self.film_distance > d0:
+            film_particles(self.fb.start, self.fb.idx, self.body_of, film)
+            wet = bool(np.any(film[dyn_particles]))
+        reach, radius = ((self.film_reach, self.film_radius) if wet
+                         else (self.contact_reach, self.contact_radius))
+        if not wet and not self._may_touch(radius):
             return
         # candidate pairs: a particle of a dynamic body and one of another solid (each
-        # pair of dynamic bodies once), within contact_radius
+        # pair of dynamic bodies once), within the search radius
         q = np.ascontiguousarray(self.xb[dyn_particles])
-        nb = find_neighbors(q, self.xb, self._contact_grid, self.contact_radius)
+        nb = find_neighbors(q, self.xb, self._contact_grid, radius)
         counts = np.diff(nb.start)
         pa = np.repeat(dyn_particles, counts)
         pb = nb.idx.astype(np.int64)
@@ -792,13 +804,10 @@ class Simulation:
             return
         period = self._period
         point, surface, normal, sep = contact_constraints(pa, pb, self.xb, self.boundary_next,
-                                                          self.boundary_prev, d0,
-                                                          self.contact_reach, period)
+                                                          self.boundary_prev, d0, reach,
+                                                          period)
         if len(point) == 0:
             return
-        film = np.zeros(len(self.xb), dtype=np.bool_)
-        if self.film_distance > d0:
-            film_particles(self.fb.start, self.fb.idx, self.body_of, film)
         dist = contact_distances(point, surface, film, d0, self.film_distance)
         contact_impulses(point, surface, normal, sep, self.body_of, self.xb, self.body_pos,
                          self.body_vel, self.body_omega, self.body_inv_mass,
@@ -1061,7 +1070,8 @@ class Simulation:
                   float(self.runaway_speed), self.keep_out, float(self.hb),
                   float(sv.jacobi_weight), bool(sv.residual_filter),
                   bool(sv.warm_start_steps == 2), self.corrected, self._wall_nu(),
-                  self._morris(), bool(self.confined), float(self.film_distance))
+                  self._morris(), bool(self.confined),
+                  (float(self.film_distance), float(self.film_reach), float(self.film_radius)))
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work
 
     def _grow_work(self) -> None:

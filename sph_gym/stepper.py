@@ -133,17 +133,33 @@ def may_touch(pos, radius, kind, d0, box, period):
 
 @kernel(parallel=False)
 def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box, fb_start,
-             fb_idx, d_film):
+             fb_idx, film_params):
     """Simulation._contacts: body-wall and body-body contacts of dynamic bodies, along the
     solids' surface normals (rigid.contact_constraints); ``cgrid`` is the contact grid;
     ``fb_start``, ``fb_idx`` the fluid's boundary neighbours, which tell the contacts
-    through a film (rigid.contact_distances, at ``d_film``)."""
+    through a film (rigid.contact_distances; ``film_params``: its distance, reach and
+    search radius)."""
     (xb, vb, Vb, body_of, is_dynamic, dynamic_particles, body_local, first, nxt,
      prv) = bnd
     (pos, angle, vel, omega, inv_mass, inv_inertia, kind, friction, force, force_point,
      torque, body_radius, J_step, L_step) = bodies
-    if dynamic_particles.shape[0] == 0 or not may_touch(pos, body_radius, kind, radius, box,
+    d_film, film_reach, film_radius = film_params
+    if dynamic_particles.shape[0] == 0 or not may_touch(pos, body_radius, kind,
+                                                        max(radius, film_radius), box,
                                                         cgrid[5]):
+        return
+    film = np.zeros(xb.shape[0], dtype=np.bool_)
+    wet = False
+    if d_film > d0:
+        film_particles(fb_start, fb_idx, body_of, film)
+        for a in range(dynamic_particles.shape[0]):
+            if film[dynamic_particles[a]]:
+                wet = True
+                break
+    if wet:
+        reach = film_reach
+        radius = film_radius
+    elif not may_touch(pos, body_radius, kind, radius, box, cgrid[5]):
         return
     nq = dynamic_particles.shape[0]
     q = np.empty((nq, 2))
@@ -173,9 +189,6 @@ def contacts(dt, bnd, bodies, cgrid, d0, reach, radius, iterations, bias, box, f
                                                       reach, period)
     if point.shape[0] == 0:
         return
-    film = np.zeros(xb.shape[0], dtype=np.bool_)
-    if d_film > d0:
-        film_particles(fb_start, fb_idx, body_of, film)
     dist = contact_distances(point, surface, film, d0, d_film)
     contact_impulses(point, surface, normal, sep, body_of, xb, pos, vel, omega, inv_mass,
                      inv_inertia, friction, dist, dt, iterations, bias, period)
@@ -226,7 +239,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
     (ts_params, V, mass, mirror, rho0, h, nu, friction_nu, divergence_solver, warm,
      eta_div, eta, min_it, max_it, gamma, c_s, d0, reach, radius, cgrid, contact_iterations,
      contact_bias, box, lo, hi, runaway, _, hb, weight, filtered, two_step, corrected,
-     wall_nu, morris, confined, d_film) = params
+     wall_nu, morris, confined, film_params) = params
     method = int(ts_params[0])
     n_bodies = pos.shape[0]
 
@@ -291,7 +304,7 @@ def step(fluid, bnd, bodies, solver, params, grid, work, dt_prev, pressure_peak,
                               friction_impulse)
             kick_bodies(dt, friction_impulse, gx, gy, bnd, bodies)
         contacts(dt, bnd, bodies, cgrid, d0, reach, radius, contact_iterations, contact_bias,
-                 box, fb_start, fb_idx, d_film)
+                 box, fb_start, fb_idx, film_params)
         for b in range(n_bodies):
             if kind[b] == DYNAMIC:
                 pos[b, 0] += dt * vel[b, 0]
