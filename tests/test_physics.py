@@ -1192,3 +1192,18 @@ def test_lid_driven_cavity_matches_ghia():
     assert res.method == "dfsph"
     assert not np.any(np.isnan(res.u)) and not np.any(np.isnan(res.v))
     assert res.u_error < 0.05 and res.v_error < 0.05, (res.u_error, res.v_error)
+
+
+@pytest.mark.xfail(strict=True, reason="the residual filter's solve stops converging in the "
+                   "cavity's top corner and the run runs away (docs/validation.md, "
+                   "\"Contacts through a film\", the cavity's runaway)")
+def test_lid_driven_cavity_with_the_recommended_akinci_settings():
+    """The same cavity with the "akinci" wall and its recommended settings (the envs'
+    solver). Measured: it runs away at 0.62 s; with the two-step warm start alone it
+    passes (3.75 % and 3.48 %), with the residual filter alone it runs away at 0.97 s."""
+    from sph_gym.validation import QUICK, lid_driven_cavity
+
+    settings = dict(boundary_pressure="akinci", residual_filter=True, warm_start_steps=2)
+    res = lid_driven_cavity(**QUICK["lid_driven_cavity"], solver=settings)
+    assert res.error is None, res.error
+    assert res.u_error < 0.05 and res.v_error < 0.05, (res.u_error, res.v_error)
