@@ -153,6 +153,32 @@ def test_compiled_step_is_bit_identical_to_reference_in_a_full_tank(build):
     assert held > 0, "the uniform pressure never acted"
 
 
+def test_compiled_step_is_bit_identical_to_reference_with_contacts_through_a_film(build):
+    """The "akinci" wall with its recommended settings: a heavy box tilted onto the floor
+    through the water, its contacts then held at the film's distance
+    (rigid.contact_distances)."""
+    from sph_gym.rigid import film_particles
+
+    scene = Scene(spacing=0.025, tank=Tank(lo=(-0.3, 0.0), hi=(0.3, 0.6)),
+                  blocks=[FluidBlock(lo=(-0.3, 0.0), hi=(0.3, 0.3))],
+                  bodies=[Body(parts=[Box(center=(0.0, 0.1), size=(0.2, 0.1), angle=0.3)],
+                               density=3000.0)],
+                  solver=Solver(dt_max=2e-3, boundary_pressure="akinci",
+                                residual_filter=True, warm_start_steps=2))
+    a, b = Simulation(scene), Simulation(scene)
+    wet = 0
+    for k in range(250):
+        ia, ib = a.step(), b.step_reference()
+        assert ia == ib, f"step {k}: {ia} != {ib}"
+        assert_same(a, b, k)
+        film = np.zeros(len(b.xb), dtype=np.bool_)
+        film_particles(b.fb.start, b.fb.idx, b.body_of, film)
+        wet += bool(np.any(film[b._dynamic_particles]))
+    assert wet > 50, "the box never lay on a film"
+    layer_gap = (b.xb[b.first_body_particle:, 1].min() + scene.boundary_depth) / 0.025
+    assert abs(layer_gap * 0.025 - b.film_distance) < 1e-3 * 0.025, layer_gap
+
+
 def test_compiled_step_raises_like_reference():
     """A run that blows up (a huge load on a body) stops with the same error."""
     msgs = []
