@@ -175,8 +175,9 @@ def test_compiled_step_is_bit_identical_to_reference_with_contacts_through_a_fil
         film_particles(b.fb.start, b.fb.idx, b.body_of, film)
         wet += bool(np.any(film[b._dynamic_particles]))
     assert wet > 50, "the box never lay on a film"
-    layer_gap = (b.xb[b.first_body_particle:, 1].min() + scene.boundary_depth) / 0.025
-    assert abs(layer_gap * 0.025 - b.film_distance) < 1e-3 * 0.025, layer_gap
+    # the box's lowest particles the film distance above the floor's layer
+    layer_gap = b.xb[b.first_body_particle:, 1].min() + scene.boundary_depth
+    assert abs(layer_gap - b.film_distance) < 1e-3 * scene.spacing, layer_gap / scene.spacing
 
 
 def test_compiled_step_raises_like_reference():
