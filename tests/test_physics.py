@@ -447,15 +447,12 @@ def test_hydrostatic_dfsph_deep_column_at_rest_akinci_wall():
 RECOMMENDED = dict(boundary_pressure="akinci", residual_filter=True, warm_start_steps=2)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "open (issue 2): at the default dt_max (steps of 3 to 5 ms here) the warm-started "
-    "density solve breathes even with the \"akinci\" wall: 4.2 % of sqrt(2 g H); its "
-    "increments have a mode that never decays (docs/validation.md); the two-step warm start "
-    "of the recommended settings damps it to 1.1 %; Solver.jacobi_weight = 2/3 with the "
-    "'akinci' wall alone gives 0.30 % (but 1.06 % at dt_max = 1 ms), and weights 2/3 to 0.9 "
-    "on top of the recommended settings 1.5 to 3.4 %; with pressure_gradient='corrected' "
-    "on top of them 0.86 % (the test below)"))
 def test_hydrostatic_dfsph_deep_column_at_rest_default_steps():
+    """At the default dt_max (steps of 3 to 5 ms here) the warm-started density solve
+    breathed even with the "akinci" wall: 4.2 % of sqrt(2 g H) alone, 1.1 % to 3.2 % with
+    the recommended settings, while the residual filter gave particles that were not
+    compressed their neighbours' increments. Without that spread (sph_gym.solvers.dfsph.
+    _filter_residual) it settles: measured 0.46 %."""
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=5.0,
                       gravity_ramp=1.0, solver=RECOMMENDED)
     _no_error(res)
@@ -473,25 +470,17 @@ def test_hydrostatic_dfsph_deep_column_at_rest_default_steps_corrected():
 
 
 @pytest.mark.parametrize("resolution, gradient", [
-    ("quick", "symmetric"), ("quick", "corrected"), ("full", "corrected"),
-    pytest.param("full", "symmetric", marks=pytest.mark.xfail(strict=True, reason=(
-        "open (issue 2): since the divergence solve weighs a particle by its kernel-sum "
-        "density instead of counting its neighbours, the worst pressure row of the "
-        "recommended settings at the full resolution with the symmetric push is 5.06 % on "
-        "the last step (5.13 % averaged over the last 20 % of the run), against 2.98 % "
-        "(3.18 %) before, in runs of 5 and 7 s too; with the corrected push 2.04 % "
-        "(2.14 %). What grew is the rows' even-odd pattern, which exerts no force and "
-        "which the solve never sees (docs/validation.md, 'A step continuous in the "
-        "positions')"))),
+    ("quick", "symmetric"), ("quick", "corrected"), ("full", "symmetric"),
+    ("full", "corrected"),
 ])
 def test_hydrostatic_dfsph_recommended_settings(resolution, gradient):
     """The "akinci" wall with its solver settings meets every hydrostatic figure at both
-    validation resolutions, which the default does not (measured: worst pressure row
-    3.2 % and 3.0 %, max speed 0.81 % and 0.27 % of sqrt(2 g H); the default at the full
-    resolution 7.3 % and 1.78 %); so it does with the corrected pressure gradient (2.7 %
-    and 1.9 %, 0.39 % and 0.50 %). Measured before the divergence solve's continuous
-    surface weight; at the full resolution with the symmetric push the worst row is now
-    5.06 % (the xfail above)."""
+    validation resolutions, which the default does not (the default at the full
+    resolution: worst pressure row 7.3 %, max speed 1.78 % of sqrt(2 g H)). Measured
+    since the residual filter leaves particles that are not compressed alone: worst row
+    4.35 % and 4.36 % on the last step, max speed 0.32 % and 0.44 %; with the corrected
+    pressure gradient 2.19 % and 1.38 %, 0.44 % and 0.34 %. (Before, with the filter's
+    spread: 3.97 % and 5.06 %, 0.20 % and 0.26 %; corrected 3.05 % and 2.04 %.)"""
     res = hydrostatic(**{"quick": QUICK, "full": FULL}[resolution]["hydrostatic_dfsph"],
                       solver={**RECOMMENDED, "pressure_gradient": gradient})
     _no_error(res)
@@ -504,8 +493,10 @@ def test_hydrostatic_dfsph_recommended_settings(resolution, gradient):
 
 @pytest.mark.parametrize("gradient", ["symmetric", "corrected"])
 def test_recommended_settings_do_no_work_on_fluid_at_rest(gradient):
-    """Measured: 1.3e-5 of g H with the symmetric push; 1.9e-3 with the corrected one,
-    which is not a constraint force of the kernel-sum density and does some work."""
+    """Measured: 7.6e-6 of g H with the symmetric push; 2.1e-3 with the corrected one,
+    which is not a constraint force of the kernel-sum density and does some work
+    (1.3e-5 and 1.4e-3 while the residual filter gave particles that were not compressed
+    their neighbours' increments)."""
     res = hydrostatic(method="dfsph", spacing=0.05, width=0.5, depth=1.0, settle_time=2.0,
                       dt_max=1e-3, viscosity=0.0,
                       solver={**RECOMMENDED, "pressure_gradient": gradient})
@@ -1194,13 +1185,11 @@ def test_lid_driven_cavity_matches_ghia():
     assert res.u_error < 0.05 and res.v_error < 0.05, (res.u_error, res.v_error)
 
 
-@pytest.mark.xfail(strict=True, reason="the residual filter's solve stops converging in the "
-                   "cavity's top corner and the run runs away (docs/validation.md, "
-                   "\"Contacts through a film\", the cavity's runaway)")
 def test_lid_driven_cavity_with_the_recommended_akinci_settings():
     """The same cavity with the "akinci" wall and its recommended settings (the envs'
-    solver). Measured: it runs away at 0.62 s; with the two-step warm start alone it
-    passes (3.75 % and 3.48 %), with the residual filter alone it runs away at 0.97 s."""
+    solver). It ran away at 0.62 s (with the residual filter alone at 0.97 s) while the
+    filter gave particles that were not compressed their compressed neighbours' increments
+    (sph_gym.solvers.dfsph._filter_residual); measured since: 4.09 % and 4.36 %."""
     from sph_gym.validation import QUICK, lid_driven_cavity
 
     settings = dict(boundary_pressure="akinci", residual_filter=True, warm_start_steps=2)

@@ -133,8 +133,19 @@ def _filter_residual(ff_start, ff_idx, ff_w, res, alpha, dt, weight, out, kappa)
     fluid neighbours, ``out_i = sum_j W_ij res_j / sum_j W_ij``: a density error that
     alternates from row to row of a lattice cannot be removed by any pressure (a pressure
     alternating so exerts no force on it), and from the unfiltered error the solve answers
-    it with such a pressure, which it never takes back."""
+    it with such a pressure, which it never takes back.
+
+    A particle that is not compressed (``res_i = 0``) gets no increment, as without the
+    filter. Given its compressed neighbours' mean, it pushed them back into the place they
+    were compressed in: where a compressed particle sat among expanded ones (the
+    lid-driven cavity's downstream top corner, into which the lid drives the fluid), the
+    solve stopped converging, and one particle's density climbed to 1.23 of rest until
+    the run ran away (docs/validation.md, "The residual filter's spread")."""
     for i in prange(res.shape[0]):
+        if res[i] == 0.0:
+            out[i] = 0.0
+            kappa[i] = 0.0
+            continue
         num = 0.0
         den = 0.0
         for s in range(ff_start[i], ff_start[i + 1]):
