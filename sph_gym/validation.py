@@ -600,7 +600,7 @@ class StandingWaveResult:
     period_linear: float = math.nan  # s, 2 pi / omega, omega^2 = g k tanh(k H)
     period: float = math.nan  # s, measured
     period_rel_error: float = math.nan
-    half_periods: int = 0  # zero-crossing intervals the period is the mean of
+    half_periods: int = 0  # zero-crossing intervals while the swings last (_wave_period)
     damping: float = math.nan  # 1/s, decay rate of the amplitude, measured
     damping_viscous: float = math.nan  # 1/s, 2 nu k^2
     settled_max_speed: float = math.nan  # m/s, before the wave is started
@@ -654,13 +654,13 @@ def standing_wave(spacing: float = 0.02, method: str = "dfsph", length: float = 
     ``u = (A g k / omega) cosh(k y) / cosh(k H) sin(k x)``, ``v = -(A g k / omega)
     sinh(k y) / cosh(k H) cos(k x)`` (y from the floor), and the run goes on for
     ``periods`` linear periods. The signal is the mode's moment of the fluid,
-    ``mean(y cos k x)`` over the particles, after every step. The period is twice the
-    mean time between its zero crossings while the oscillation is at least a quarter of
-    its first swing. The decay rate is fitted to the logarithm of the swings; linear
-    theory with viscosity ``nu`` (free-slip walls) gives ``2 nu k^2``. ``dt_max`` defaults
-    to 1 ms, as for the DFSPH hydrostatic tank, which does not settle at the default
-    5 ms (docs/validation.md). ``solver`` sets any other :class:`sph_gym.scene.Solver`
-    fields, e.g. ``{"pressure_gradient": "corrected"}``."""
+    ``mean(y cos k x)`` over the particles, after every step. The period is the mean
+    time from each of its zero crossings to the next but one, while the oscillation is
+    at least a quarter of its first swing. The decay rate is fitted to the logarithm of
+    the swings; linear theory with viscosity ``nu`` (free-slip walls) gives
+    ``2 nu k^2``. ``dt_max`` defaults to 1 ms, as for the DFSPH hydrostatic tank, which
+    does not settle at the default 5 ms (docs/validation.md). ``solver`` sets any other
+    :class:`sph_gym.scene.Solver` fields, e.g. ``{"pressure_gradient": "corrected"}``."""
     L, H, A = float(length), float(depth), float(amplitude)
     scene = _wave_tank(spacing, L, H, dt_max, solver, method)
     g = _g(scene)
@@ -708,9 +708,15 @@ def _wave_period(res: StandingWaveResult) -> None:
               for a, b in zip(cross[:-1], cross[1:], strict=True)]
     kept = [i for i, sw in enumerate(swings) if sw >= 0.25 * swings[0]] if swings else []
     res.half_periods = len(kept)
-    if len(kept) < 2:
+    # full periods, from each crossing to the next but one: the signal's mean is not the
+    # mode's rest level (the record ends within a period, and the swings decay), and
+    # an offset moves the rising crossings one way and the falling ones the other, so
+    # half periods alternate long and short; the mean of an odd number of them (7 or 8
+    # by the damping) read 2.4 % long
+    full = [cross[i + 2] - cross[i] for i in kept if i + 1 in kept]
+    if not full:
         return
-    res.period = 2.0 * float(np.mean([cross[i + 1] - cross[i] for i in kept]))
+    res.period = float(np.mean(full))
     res.period_rel_error = res.period / res.period_linear - 1.0
     mid = [0.5 * (cross[i] + cross[i + 1]) for i in kept]
     res.damping = -float(np.polyfit(mid, np.log([swings[i] for i in kept]), 1)[0])

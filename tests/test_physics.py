@@ -560,12 +560,31 @@ def test_standing_wave_is_measured(wave):
     assert wave.damping > 0.0
 
 
+def test_wave_period_of_a_damped_oscillation():
+    """The estimator alone, on a damped sine of known period over the check's 4.5 periods,
+    decaying so that 7 half periods last: the mean of the half periods read 1.0 % short
+    (they alternate long and short about the signal's mean), the full periods read
+    +0.13 %."""
+    from sph_gym.validation import StandingWaveResult, _wave_period
+
+    period, decay = 1.18, 0.37
+    t = np.linspace(0.0, 4.5 * period, 6000)
+    res = StandingWaveResult(method="dfsph", spacing=0.02, length=1.0, depth=0.5,
+                             amplitude=0.02, settle_time=0.0, period_linear=period,
+                             time=t, signal=0.01 * np.exp(-decay * t)
+                             * np.sin(2.0 * math.pi * t / period))
+    _wave_period(res)
+    assert res.half_periods == 7, res.half_periods
+    assert abs(res.period_rel_error) < 3e-3, res.period_rel_error
+
+
 def test_standing_wave_period_with_the_corrected_gradient():
     """With the kernel gradient correction in the pressure push (no shear stiffness from
-    the particle arrangement) the first mode's period is linear theory's: measured +0.57 %
-    with the recommended "akinci" settings, whose tank is at rest before the wave. With the
-    default mirrored wall, whose tank is not, it read -1.8 % to +0.1 % as the last bits
-    of the push changed (docs/validation.md, "Standing waves: the cause")."""
+    the particle arrangement) the first mode's period is linear theory's: measured +0.36 %
+    with the recommended "akinci" settings, whose tank is at rest before the wave (-0.29 %
+    with the default mirrored wall, whose tank is not). The period is the mean of full
+    periods: the mean of half periods read +2.76 % here, where 7 of them lasted
+    (docs/validation.md, "Standing waves: the cause")."""
     res = standing_wave(**QUICK["standing_wave"],
                         solver={**RECOMMENDED, "pressure_gradient": "corrected"})
     _no_error(res)
@@ -820,15 +839,14 @@ def test_gradient_correction_is_exact_on_any_arrangement():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "open (issue 2): the first sloshing mode's period is 3.9 % shorter than linear theory's "
-    "(quick: H/dx = 25; at H/dx = 50, 5.2 %, and 3.9 % with WCSPH), about the same with "
-    "WCSPH and with the 'akinci' wall, at "
-    "viscosities 0.005 to 0.02 m^2/s and amplitudes 0.01 to 0.04 m; 2.9 % for the second "
-    "mode, 5.2 % in a tank twice as long. The cause: the shear stiffness the symmetric "
-    "pressure push gives a particle arrangement under pressure; with "
-    "pressure_gradient='corrected' the period is -0.18 % (-1.2 % at H/dx = 50), +0.57 % "
-    "with the recommended 'akinci' settings; see docs/validation.md, \"Standing waves: the "
-    "cause\""))
+    "open (issue 2): the first sloshing mode's period is 4.35 % shorter than linear "
+    "theory's (quick: H/dx = 25; at H/dx = 50, 3.84 %; WCSPH 4.37 %; the 'akinci' wall with "
+    "its recommended settings 4.31 %), and as much at viscosities 0.005 to 0.02 m^2/s and "
+    "amplitudes 0.01 to 0.04 m (measured with the period from half periods, 2026-12-15). "
+    "The cause: the shear stiffness the symmetric pressure push gives a particle "
+    "arrangement under pressure; with pressure_gradient='corrected' the period is -0.29 % "
+    "(-0.96 % at H/dx = 50), +0.36 % with the recommended 'akinci' settings; see "
+    "docs/validation.md, \"Standing waves: the cause\""))
 def test_standing_wave_period_matches_linear_theory(wave):
     assert abs(wave.period_rel_error) <= WAVE_PERIOD_TOL, wave.period_rel_error
 
@@ -967,7 +985,7 @@ def test_elliptical_drop_full_resolution():
 @pytest.mark.slow
 def test_wave_and_vortex_full_resolution_corrected():
     """The corrected pressure gradient at the full resolution: the standing wave within
-    2 % (measured +0.75 % with the recommended "akinci" settings) and the cell vortex
+    2 % (measured +0.30 % with the recommended "akinci" settings) and the cell vortex
     never turning back (least ratio 0.69 with the default wall)."""
     corrected = {"pressure_gradient": "corrected"}
     wave = standing_wave(**FULL["standing_wave"], solver={**RECOMMENDED, **corrected})
