@@ -55,8 +55,8 @@ def default_solver() -> Solver:
       (rms 0.022 against 0.050 m/s in FloatUpright-v0, 0.011 against 0.040 m/s in
       CarryCup-v0), at 0.86 to 0.95 times its env steps per second. The simulator keeps the
       mirrored wall for what the ``"akinci"`` wall does worse elsewhere (docs/validation.md,
-      "Contacts through a film": its drag on fluid gliding along it, Torricelli's
-      discharge, a lid-driven cavity)."""
+      "The residual filter's spread": its drag on fluid gliding along it, Torricelli's
+      discharge)."""
     return Solver(dt_max=0.01, pressure_cfl=0.8, max_density_error=0.01,
                   max_divergence_error=0.01, boundary_pressure="akinci", residual_filter=True,
                   warm_start_steps=2)
