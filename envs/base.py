@@ -52,7 +52,7 @@ def default_solver() -> Solver:
       ``warm_start_steps = 2``; docs/validation.md, "The recommended settings for the
       "akinci" wall"). Its walls do no work on the water, where the simulator's default
       mirrored wall does, so the water an env settles moves at half its speed or less
-      (rms 0.022 against 0.050 m/s in FloatUpright-v0, 0.011 against 0.040 m/s in
+      (rms 0.021 against 0.050 m/s in FloatUpright-v0, 0.013 against 0.040 m/s in
       CarryCup-v0), at 0.86 to 0.95 times its env steps per second. The simulator keeps the
       mirrored wall for what the ``"akinci"`` wall does worse elsewhere (docs/validation.md,
       "The residual filter's spread": its drag on fluid gliding along it, Torricelli's
