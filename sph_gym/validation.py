@@ -2143,8 +2143,8 @@ def _describe(name: str, res) -> str:
                 f"s, then the first sloshing mode started from a flat surface at amplitude "
                 f"{res.amplitude:g} m (k A = {math.pi * res.amplitude / res.length:.3g}); "
                 f"{res.steps} steps in all ({res.wall_seconds:.1f} s wall). Signal: mean(y "
-                "cos k x) over the fluid particles after every step; period from its zero "
-                "crossings, decay rate from its swings.")
+                "cos k x) over the fluid particles after every step; period: the mean time "
+                "from each zero crossing to the next but one; decay rate from its swings.")
     if name == "cell_vortex":
         return (f"{res.method.upper()}, pressure gradient {res.pressure_gradient!r}, dx = "
                 f"{res.spacing:g} m "
