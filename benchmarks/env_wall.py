@@ -1,5 +1,5 @@
 """The envs' wall model. For each env and each of four boundary settings (the mirrored
-wall, the simulator's default; the ``"akinci"`` wall alone; with the two-step warm start;
+wall, the simulator's default until 2026-12-18; the ``"akinci"`` wall alone; with the two-step warm start;
 and with its recommended solver settings, the two-step warm start and the residual
 filter, the envs' default since 2026-12-18):
 

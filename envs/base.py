@@ -50,13 +50,11 @@ def default_solver() -> Solver:
     - 1 % mean compression, reached in 2-4 DFSPH iterations instead of 10-20 at 0.1 %;
     - the ``"akinci"`` wall with its recommended settings (``residual_filter``,
       ``warm_start_steps = 2``; docs/validation.md, "The recommended settings for the
-      "akinci" wall"). Its walls do no work on the water, where the simulator's default
+      "akinci" wall"), named here although they are the simulator's defaults since
+      2026-12-18, so that the envs keep them. Its walls do no work on the water, where the
       mirrored wall does, so the water an env settles moves at half its speed or less
       (rms 0.021 against 0.050 m/s in FloatUpright-v0, 0.013 against 0.040 m/s in
-      CarryCup-v0), at 0.86 to 0.95 times its env steps per second. The simulator keeps the
-      mirrored wall for what the ``"akinci"`` wall does worse elsewhere (docs/validation.md,
-      "The residual filter's spread": its drag on fluid gliding along it, Torricelli's
-      discharge)."""
+      CarryCup-v0), at 0.86 to 0.95 times its env steps per second."""
     return Solver(dt_max=0.01, pressure_cfl=0.8, max_density_error=0.01,
                   max_divergence_error=0.01, boundary_pressure="akinci", residual_filter=True,
                   warm_start_steps=2)

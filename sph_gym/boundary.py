@@ -15,8 +15,8 @@ that a fluid lattice touching the true surface is at rest density and the fluid 
 solid's true size: a tank's walls lie 0.61 dx outside its interior, a body's particles
 0.61 dx inside its outline. Buoyancy depends on it (see the Archimedes tests).
 
-That is the default boundary model ("mirrored", ``Solver.boundary_pressure``). The
-"akinci" model samples surfaces every half spacing and sees them through a kernel of
+That is the "mirrored" boundary model (``Solver.boundary_pressure``). The default,
+"akinci", samples surfaces every half spacing and sees them through a kernel of
 support ``hb`` = :func:`balanced_wall_support` (1.14 dx) instead of h = 2 dx, chosen so
 that Akinci's own pressure force (eq. 9) pushes the first fluid row as a mirrored fluid
 would (:func:`wall_push_ratio`); its layer lies 0.13 dx behind the true surface. The

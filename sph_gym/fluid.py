@@ -13,7 +13,7 @@ so that the pressure acceleration reads
 
     a_i = - sum_j V (kappa_i + kappa_j) gradW_ij - mirror sum_k Vb_k kappa_i gradW_ik ,
 
-with ``mirror = 1`` for Akinci 2012 eq. 9 and 2 for pressure mirroring (the default; see
+with ``mirror = 1`` for Akinci 2012 eq. 9 (the default) and 2 for pressure mirroring (see
 ``Solver.boundary_pressure`` and the boundary-pressure note in ``sph_gym.simulation``).
 """
 

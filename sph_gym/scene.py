@@ -55,8 +55,13 @@ BOUNDARY_MODELS = {
     # their true surfaces are this far apart, and the contact carries the load
     # (rigid.contact_distances; docs/validation.md, "A heavy body may rest on one row of
     # fluid"). The mirrored wall's doubled push drains such films, and its bodies touch.
-    "akinci": {"mirror": 1.0, "sampling": 0.5, "support": None, "film": 1.25},
-    "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0, "film": None},
+    # residual_filter, warm_start_steps: the wall's own settings of the DFSPH solve, which a
+    # Solver that leaves them unset (None) takes (docs/validation.md, "The recommended
+    # settings for the "akinci" wall")
+    "akinci": {"mirror": 1.0, "sampling": 0.5, "support": None, "film": 1.25,
+               "residual_filter": True, "warm_start_steps": 2},
+    "mirrored": {"mirror": 2.0, "sampling": 1.0, "support": 2.0, "film": None,
+                 "residual_filter": False, "warm_start_steps": 1},
 }
 # The SPH Laplacians of the viscous terms (Fluid.viscosity_model), by their index in the
 # compiled step
@@ -206,21 +211,24 @@ class Solver:
     # m/s; default 10 max(sqrt(2 |g| H), Scene.start_speed), H the fluid height
     speed_of_sound: float | None = None
     wcsph_exponent: float = 7.0  # Tait gamma
-    # the boundary model (BOUNDARY_MODELS): "akinci" (Akinci 2012 eq. 9, seen through a
-    # shorter kernel whose wall pushes the first fluid row as a mirrored fluid would:
-    # hydrostatic next to walls, and the wall does no work on the fluid) or "mirrored"
-    # (the fluid particle's pressure mirrored onto the boundary particle, Koschier et al.
-    # 2019 sec. 5.1, with the fluid's kernel: hydrostatic next to walls, but it does work)
-    boundary_pressure: str = "mirrored"
+    # the boundary model (BOUNDARY_MODELS): "akinci" (the default: Akinci 2012 eq. 9, seen
+    # through a shorter kernel whose wall pushes the first fluid row as a mirrored fluid
+    # would: hydrostatic next to walls, and the wall does no work on the fluid) or
+    # "mirrored" (the fluid particle's pressure mirrored onto the boundary particle,
+    # Koschier et al. 2019 sec. 5.1, with the fluid's kernel: hydrostatic next to walls,
+    # but it does work on the fluid; the default until 2026-12-18)
+    boundary_pressure: str = "akinci"
     # DFSPH: each Jacobi increment is this fraction of the one that removes a particle's
     # own predicted error (1 in Bender & Koschier; 2/3 is the classic damped-Jacobi weight)
     jacobi_weight: float = 1.0
     # DFSPH constant-density solve: take each increment from the mean predicted error of
-    # the particle's fluid neighbours (kernel-weighted) instead of its own
-    residual_filter: bool = False
+    # the particle's fluid neighbours (kernel-weighted) instead of its own (None: the
+    # boundary model's own setting, on for "akinci", off for "mirrored")
+    residual_filter: bool | None = None
     # DFSPH constant-density solve: warm-start from the last step's increments (1) or the
-    # mean of the last two steps' (2)
-    warm_start_steps: int = 1
+    # mean of the last two steps' (2) (None: the boundary model's own, 2 for "akinci", 1
+    # for "mirrored")
+    warm_start_steps: int | None = None
     # the gradient in the pressure push between fluid particles (and, in DFSPH, in the
     # density rate its solves remove): "symmetric" (the plain kernel gradient) or
     # "corrected" (each particle's kernel gradient correction, Bonet & Lok 1999, away from
@@ -234,6 +242,20 @@ class Solver:
             if getattr(self, name) == _SOLVER_FIELD_DEFAULTS[name]:
                 setattr(self, name, value)
 
+    @property
+    def filters_residual(self) -> bool:
+        """``residual_filter``, or where it is unset the boundary model's own."""
+        if self.residual_filter is None:
+            return bool(BOUNDARY_MODELS[self.boundary_pressure]["residual_filter"])
+        return bool(self.residual_filter)
+
+    @property
+    def warm_steps(self) -> int:
+        """``warm_start_steps``, or where it is unset the boundary model's own."""
+        if self.warm_start_steps is None:
+            return int(BOUNDARY_MODELS[self.boundary_pressure]["warm_start_steps"])
+        return int(self.warm_start_steps)
+
     def validate(self, key: str = "solver") -> None:
         _choice(self.method, SOLVERS, f"{key}.method")
         _number(self.max_density_error, f"{key}.max_density_error", lo=0.0, lo_open=True, hi=0.5)
@@ -244,9 +266,13 @@ class Solver:
         if self.max_iterations < self.min_iterations:
             raise SceneError(f"{key}.max_iterations ({self.max_iterations}) must be >= "
                              f"{key}.min_iterations ({self.min_iterations})")
-        _number(self.warm_start_steps, f"{key}.warm_start_steps", lo=1, hi=2, integer=True)
+        if self.warm_start_steps is not None:
+            _number(self.warm_start_steps, f"{key}.warm_start_steps", lo=1, hi=2,
+                    integer=True)
         _choice(self.pressure_gradient, PRESSURE_GRADIENTS, f"{key}.pressure_gradient")
         for name in ("divergence_solver", "warm_start", "residual_filter"):
+            if name == "residual_filter" and self.residual_filter is None:
+                continue
             if not isinstance(getattr(self, name), bool):
                 raise SceneError(f"{key}.{name} must be true or false, got "
                                  f"{getattr(self, name)!r}")

@@ -137,7 +137,7 @@ CONTACT_MARGIN = 0.25
 # first fluid row with 0.57 of what a mirrored fluid would (boundary.wall_push_ratio), so
 # that row must carry about 1.6 times the hydrostatic pressure, and the pressure then
 # oscillates row by row into the fluid (measured: +59 %, -10 %, +16 %, ... of rho0 g d).
-# The default, "mirrored" (pressure mirroring: Koschier et al. 2019, "SPH Techniques for
+# "mirrored" (pressure mirroring: Koschier et al. 2019, "SPH Techniques for
 # the Physics Based Simulation of Fluids and Solids", sec. 5.1; Band et al. 2018), gives
 # the boundary particle the pressure of the fluid particle, -m_i Psi_k 2 p_i / rho_i^2
 # grad W_ik, which is hydrostatic within a few per cent down to the first row. Its price:
@@ -145,10 +145,12 @@ CONTACT_MARGIN = 0.25
 # constant (the solve's velocity change is not the adjoint of the density change it
 # measures), so the wall does work on the fluid: an inviscid column 1 m deep gains energy
 # without bound, and with the default viscosity a deep column at rest keeps moving
-# (docs/validation.md, "The mirrored wall does work"). "akinci" keeps eq. 9, which does no
-# work, and sees the wall through a shorter kernel (boundary.balanced_wall_support: 1.14
-# spacings, boundary particles every half spacing), at which the wall pushes the first row
-# exactly as a mirrored fluid would, so the pressure next to walls is hydrostatic too.
+# (docs/validation.md, "The mirrored wall does work"). "akinci", the default, keeps eq. 9,
+# which does no work, and sees the wall through a shorter kernel
+# (boundary.balanced_wall_support: 1.14 spacings, boundary particles every half spacing),
+# at which the wall pushes the first row exactly as a mirrored fluid would, so the
+# pressure next to walls is hydrostatic too; its solve runs with the residual filter and
+# the two-step warm start (scene.BOUNDARY_MODELS).
 
 
 class SimulationError(RuntimeError):
@@ -1068,8 +1070,8 @@ class Simulation:
                   int(self.contact_iterations), float(CONTACT_BIAS), box,
                   np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64),
                   float(self.runaway_speed), self.keep_out, float(self.hb),
-                  float(sv.jacobi_weight), bool(sv.residual_filter),
-                  bool(sv.warm_start_steps == 2), self.corrected, self._wall_nu(),
+                  float(sv.jacobi_weight), sv.filters_residual,
+                  bool(sv.warm_steps == 2), self.corrected, self._wall_nu(),
                   self._morris(), bool(self.confined),
                   (float(self.film_distance), float(self.film_reach), float(self.film_radius)))
         return fluid, bnd, bodies, solver, params, _grid_tuple(self.grid), self._work

@@ -2346,8 +2346,8 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"run only these checks: {', '.join(CHECKS)}")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a solver setting for every check's scenes where the check leaves "
-                    "it at its default (repeatable), e.g. --set boundary_pressure=akinci "
-                    "--set residual_filter=true --set warm_start_steps=2")
+                    "it at its default (repeatable), e.g. --set boundary_pressure=mirrored "
+                    "(the default until 2026-12-18) or --set residual_filter=false")
     args = ap.parse_args(argv)
     try:
         overrides = dict(_setting(item) for item in args.set)

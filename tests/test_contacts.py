@@ -54,31 +54,35 @@ def test_a_box_rests_on_the_floor_at_the_contact_distance():
     assert abs(sim.body_omega[0]) < 1e-5
 
 
-def _corner_landing(side):
+def _corner_landing(side, wall="mirrored", steps=60):
     """A box tilted by 0.3 rad dropped in air onto its corner, ``side`` = +1 or -1 for the
-    scene mirrored in x (tank, box and a speck of fluid far away), 60 steps of 5 ms: it
-    lands at about 2 m/s and comes to rest. The box's (vx, vy, omega) after every step."""
+    scene mirrored in x (tank, box and a speck of fluid far away), ``steps`` steps of
+    5 ms: it lands at about 2 m/s and comes to rest. The box's (vx, vy, omega) after every
+    step."""
     box = Body(parts=[Box(center=(side * 0.4, 0.3), size=(W, H), angle=side * 0.3)],
                density=600.0)
     lo, hi = sorted((side * -1.0, side * -0.96))
     scene = Scene(spacing=0.04, tank=Tank(lo=(-1.0, 0.0), hi=(1.0, 1.5)),
                   blocks=[FluidBlock(lo=(lo, 0.0), hi=(hi, 0.04))], bodies=[box],
-                  solver=Solver(dt_max=5e-3))
+                  solver=Solver(dt_max=5e-3, boundary_pressure=wall))
     sim = Simulation(scene)
     motion = []
-    for _ in range(60):
+    for _ in range(steps):
         sim.step()
         motion.append((*sim.body_vel[0], sim.body_omega[0]))
     return sim, np.array(motion)
 
 
-def test_a_landing_is_the_same_in_the_mirror():
+@pytest.mark.parametrize("wall, steps", [("mirrored", 60), ("akinci", 120)])
+def test_a_landing_is_the_same_in_the_mirror(wall, steps):
     """The contacts' impulses are solved to convergence, so the same landing mirrored gives
     the mirrored motion at every step: the order of the contact points, which the mirror
     reverses, does not matter. With a fixed 10 sweeps the two boxes' velocities differed
-    by up to 0.11 m/s and their spins by 1.5 rad/s after the impact."""
-    a, ma = _corner_landing(1.0)
-    b, mb = _corner_landing(-1.0)
+    by up to 0.11 m/s and their spins by 1.5 rad/s after the impact. On the "akinci" wall's
+    surface, sampled every half spacing, the box slides longer after the impact (0.046 m/s
+    after 60 steps; at rest, 1e-15 m/s, after 120)."""
+    a, ma = _corner_landing(1.0, wall, steps)
+    b, mb = _corner_landing(-1.0, wall, steps)
     impact = np.max(np.abs(ma[:, 1]))
     assert impact > 1.9
     assert a.body_pos[0, 1] < 0.06 and np.hypot(*a.body_vel[0]) < 1e-3  # landed, at rest
@@ -87,25 +91,28 @@ def test_a_landing_is_the_same_in_the_mirror():
     assert np.max(np.abs(ma[:, 1] - mb[:, 1])) < tol
     assert np.max(np.abs(ma[:, 2] + mb[:, 2])) * W < tol
 
-def test_a_deep_overlap_is_pushed_out_at_a_bounded_speed():
-    """A box pushed a whole contact distance into the floor (its particles that far past
+@pytest.mark.parametrize("wall, t_end", [("mirrored", 0.6), ("akinci", 1.0)])
+def test_a_deep_overlap_is_pushed_out_at_a_bounded_speed(wall, t_end):
+    """A box pushed two contact distances into the floor (its particles that far past
     the floor's surface), stepped at 0.5 ms. Baumgarte's bias alone, 0.2 * 2 d0 / dt,
     threw it out at 26 m/s. Each contact's push is capped at rigid.CONTACT_PUSH_SPEED;
     the floor's particles inside the box push along several normals, which add up to
-    more at the centre of mass (measured 1.65 m/s, with spin). The overlap is still
-    removed: back at the contact distance within 0.5 s."""
+    more at the centre of mass (measured 1.65 m/s with the mirrored wall, 1.80 m/s with
+    "akinci", with spin: 10 and 14 rad/s). The overlap is still removed: back at the
+    contact distance within 0.5 s (the mirrored wall) and 0.9 s ("akinci": the box thrown
+    spinning harder lands later; 9 contact distances up at 0.6 s)."""
     from sph_gym.rigid import CONTACT_PUSH_SPEED
 
     box = Body(parts=[Box(center=(0.4, 0.5 * H), size=(W, H))], density=1000.0)
     sim = Simulation(Scene(spacing=DX, tank=Tank(lo=(0.0, 0.0), hi=(1.5, 0.4)),
                            blocks=[FluidBlock(lo=(0.0, 0.0), hi=(DX, DX))], bodies=[box],
-                           solver=Solver(dt_max=5e-4)))
+                           solver=Solver(dt_max=5e-4, boundary_pressure=wall)))
     sim.run(0.1)  # settled at the contact distance
     d0 = sim.contact_distance
     rest = sim.body_pos[0, 1]
     sim.body_pos[0, 1] -= 2.0 * d0
     fastest = 0.0
-    while sim.time < 0.6:
+    while sim.time < t_end:
         sim.step()
         fastest = max(fastest, float(np.hypot(*sim.body_vel[0])))
     assert fastest < 2.0 * CONTACT_PUSH_SPEED, fastest

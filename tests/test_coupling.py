@@ -9,7 +9,7 @@ import pytest
 
 from sph_gym import Box, Circle, FluidBlock, Scene, Simulation, Tank
 from sph_gym.rigid import Body, Oscillation
-from sph_gym.scene import BOUNDARY_MODELS
+from sph_gym.scene import BOUNDARY_MODELS, solver_defaults
 from sph_gym.validation_coupling import (
     MOMENTUM_TOL,
     archimedes,
@@ -42,14 +42,21 @@ def test_newtons_third_law_per_step(thrown):
     assert thrown.third_law < 1e-12, thrown.third_law
 
 
-@pytest.mark.parametrize("model", ["monaghan", "morris"])
-def test_wall_viscosity_acts_on_bodies_both_ways(model):
+@pytest.mark.parametrize("wall, model", [
+    pytest.param("akinci", "monaghan", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): with the default wall and Monaghan's Laplacian the box thrown "
+        "through the blob is not slowed more by the wall viscosity than without it: 0.359 "
+        "against 0.348 m/s at 0.3 s (momentum is still conserved to rounding); with Morris' "
+        "Laplacian, and with the mirrored wall, it is"))),
+    ("akinci", "morris"), ("mirrored", "monaghan"), ("mirrored", "morris")])
+def test_wall_viscosity_acts_on_bodies_both_ways(wall, model):
     """With the wall viscosity (Fluid.boundary_viscosity) instead of Akinci's friction,
     in either of the fluid's viscosity models, the body's impulse is still the opposite of
     the fluid's, and the viscous wall slows the body more than the frictionless one."""
-    viscous = momentum(spacing=0.025, t_end=0.3, friction=0.0, wall_viscosity=0.01,
-                       viscosity_model=model)
-    plain = momentum(spacing=0.025, t_end=0.3, friction=0.0, viscosity_model=model)
+    with solver_defaults(boundary_pressure=wall):
+        viscous = momentum(spacing=0.025, t_end=0.3, friction=0.0, wall_viscosity=0.01,
+                           viscosity_model=model)
+        plain = momentum(spacing=0.025, t_end=0.3, friction=0.0, viscosity_model=model)
     for res in (viscous, plain):
         assert res.error is None, res.error
     assert viscous.third_law < 1e-12, viscous.third_law
@@ -285,7 +292,16 @@ def test_random_light_bodies_run():
     assert sum(1 for r in unresolved if r.error) <= 1, [(r.index, r.error) for r in unresolved]
 
 
-def test_body_factor_scales_only_next_to_light_bodies():
+# The code takes lambda from the trigonometric solution of the 3 x 3 matrix's characteristic
+# cubic, which is exact to rounding where the largest eigenvalue is simple and to about
+# sqrt(eps), 1.5e-8 relative, where it is repeated: as for the square box under the
+# "akinci" wall, whose sampling every half spacing makes its x and y responses equal (the
+# eigenvalues 1.2073, 1.4904, 1.4904; measured 1.8e-9 against numpy's eigvalsh)
+_LAMBDA_RTOL = {"mirrored": 1e-12, "akinci": 2e-8}
+
+
+@pytest.mark.parametrize("wall", ["akinci", "mirrored"])
+def test_body_factor_scales_only_next_to_light_bodies(wall):
     """sph_gym.coupling.body_factor against its definition, computed here with numpy.
     Each neighbour i's own share mu_i = alpha_i w_i^T C w_i of the body's response, of
     trace T = sum_i mu_i, is first capped at max(2, T - mu_i) (a particle that would carry
@@ -299,8 +315,10 @@ def test_body_factor_scales_only_next_to_light_bodies():
     # (ratio, one neighbour's factor multiplied by this, as if pinched; which stages act)
     for ratio, pinch, capped, scaled in ((0.5, 1.0, False, False), (0.05, 1.0, False, True),
                                          (0.5, 1000.0, True, True)):
-        sim = Simulation(_pool(0.025, Body(parts=[Box(center=(0.5, 0.25), size=(0.1, 0.1))],
-                                           density=1000.0 * ratio)))
+        scene = _pool(0.025, Body(parts=[Box(center=(0.5, 0.25), size=(0.1, 0.1))],
+                                  density=1000.0 * ratio))
+        scene.solver.boundary_pressure = wall
+        sim = Simulation(scene)
         sim._find_neighbors()
         sim._densities()
         fb = sim.fb
@@ -331,7 +349,7 @@ def test_body_factor_scales_only_next_to_light_bodies():
         assert np.array_equal(sim.alpha[away], plain[away])
         expected = first[near] * min(1.0, BODY_SHARE_MAX / lam)
         if capped or scaled:
-            assert np.allclose(sim.alpha[near], expected, rtol=1e-12, atol=0.0)
+            assert np.allclose(sim.alpha[near], expected, rtol=_LAMBDA_RTOL[wall], atol=0.0)
             assert np.sum(sim.alpha[near] != plain[near]) == (len(near) if scaled else 1)
         else:
             assert np.array_equal(sim.alpha[near], plain[near])
@@ -411,10 +429,13 @@ def test_a_heavy_circle_slams_into_a_thin_layer_of_fluid(y0):
     within 0.33 s. The solve now takes back iterations that made its error grow and starts
     again at half the weight (sph_gym.solvers.dfsph.DIVERGED_GROWTH). They run 1 s, and
     the circle ends on the floor. (At ratio 8 from 0.3 m it still runs away: the solve does
-    not converge at any weight there; docs/validation.md.)"""
+    not converge at any weight there; docs/validation.md.) With the default wall the
+    circle touches the floor through the film of fluid left under it, 1.25 spacings thick
+    (scene.BOUNDARY_MODELS; measured: its centre at 0.0911 and 0.0910 m)."""
     sim = _slam(4.0, y0)
     sim.run(until=1.0)
-    assert abs(sim.body_pos[0, 1] - 0.06) < 0.5 * 0.025, sim.body_pos[0]
+    film = BOUNDARY_MODELS[sim.scene.solver.boundary_pressure]["film"] or 0.0
+    assert abs(sim.body_pos[0, 1] - (0.06 + film * 0.025)) < 0.5 * 0.025, sim.body_pos[0]
     assert np.all(sim.positions[:, 1] > -sim.scene.boundary_depth)
 
 

@@ -50,21 +50,27 @@ def test_a_lone_particle_rests_on_a_box_at_the_margin_outside_its_surface():
     assert np.hypot(*sim.velocities[0]) < 1e-9
 
 
-def test_a_lone_particle_falling_past_a_box_corner_is_never_inside():
-    """Dropped just beside the box's edge: the corner deflects it, and it falls to the
-    floor beside the box."""
+@pytest.mark.parametrize("wall", ["mirrored", "akinci"])
+def test_a_lone_particle_falling_past_a_box_corner_is_never_inside(wall):
+    """Dropped just beside the box's edge (0.05 spacings out): it is never inside the box.
+    The corner deflects it, and it falls to the floor: beside the box with the mirrored
+    wall, and with the "akinci" wall, whose layer lies 0.13 spacings deep instead of
+    0.61, into the gap under the box (measured: on the floor at x = 0.318 m, the box's
+    edge at 0.35 m and its underside 2 spacings up)."""
     center, size = np.array([0.25, 0.1]), (0.2, 0.1)
     right = center[0] + 0.5 * size[0]
     scene = Scene(spacing=DX, tank=Tank(lo=(0.0, 0.0), hi=(0.5, 0.5)),
                   blocks=[_one_particle((right + 0.05 * DX, 0.3))],
-                  solids=[Solid(shape=Box(center=tuple(center), size=size))])
+                  solids=[Solid(shape=Box(center=tuple(center), size=size))],
+                  solver=Solver(boundary_pressure=wall))
     sim = Simulation(scene)
     closest = np.inf
     while sim.time < 0.8:
         sim.step()
         closest = min(closest, _box_outside(sim.positions[0], center, size))
     assert closest > 0.0, closest / DX
-    assert sim.positions[0, 0] > right and sim.positions[0, 1] < 0.5 * DX + 1e-6
+    assert sim.positions[0, 1] < 0.5 * DX + 1e-6
+    assert (sim.positions[0, 0] > right) == (wall == "mirrored"), sim.positions[0]
 
 
 def test_a_lone_particle_in_a_tank_corner_stays_outside_both_walls():

@@ -26,6 +26,7 @@ from sph_gym.boundary import (
 from sph_gym.kernels import kernel_grad, kernel_w
 from sph_gym.neighbors import Grid, bin_points, brute_force_neighbors, find_neighbors
 from sph_gym.rigid import Body, Oscillation
+from sph_gym.scene import BOUNDARY_MODELS, solver_defaults
 from sph_gym.validation import (
     FULL,
     QUICK,
@@ -353,15 +354,25 @@ def test_hydrostatic_dfsph_pressure(hydro_dfsph):
     assert hydro_dfsph.pressure_avg_max_rel_error < 0.05, hydro_dfsph.pressure_avg_max_rel_error
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "open (issue 2): the quick DFSPH tank jitters; the median over the last 20 % of the run "
-    "of each step's largest speed is 1.7 % of sqrt(2 g H) (0.7 % to 2.0 % in runs of 3.5 to "
-    "5 s; the code before the divergence solve's continuous surface weight: 1.0 % to 2.1 %). "
-    "The last step alone read 0.91 % before, by chance: 1.8 % at 3.5 s and 3.1 % at 4.5 s"))
 def test_hydrostatic_dfsph_at_rest(hydro_dfsph):
+    """The default ("akinci") wall: the median over the last 20 % of the run of each step's
+    largest speed is 0.30 % of sqrt(2 g H) (measured 2026-12-18)."""
     _no_error(hydro_dfsph)
     limit = REST_FRACTION * math.sqrt(2 * G * hydro_dfsph.depth)
     assert hydro_dfsph.late_max_speed < limit, (hydro_dfsph.late_max_speed, limit)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 2): with the mirrored wall the quick DFSPH tank is not at rest: the median "
+    "over the last 20 % of the run of each step's largest speed is 1.7 % of sqrt(2 g H). "
+    "It is a steady current down one side wall (0.031 m/s in the column next to it), which "
+    "the mirrored wall's work drives; docs/validation.md, \"The quick tank's motion is a "
+    "current down one wall\""))
+def test_hydrostatic_dfsph_at_rest_mirrored_wall():
+    res = hydrostatic(**QUICK["hydrostatic_dfsph"], boundary_pressure="mirrored")
+    _no_error(res)
+    limit = REST_FRACTION * math.sqrt(2 * G * res.depth)
+    assert res.late_max_speed < limit, (res.late_max_speed, limit)
 
 
 def test_hydrostatic_dfsph_nothing_escapes(hydro_dfsph):
@@ -390,7 +401,8 @@ def test_akinci_wall_does_no_work_on_fluid_at_rest(method):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "open (issue 2): the mirrored boundary pressure (the default) is not the adjoint of the "
+    "open (issue 2): the mirrored boundary pressure (the default until 2026-12-18) is not the "
+    "adjoint of the "
     "boundary's density change, so it does work: the inviscid column gains 7.8 % of g H in "
     "1.8 s; see docs/validation.md, \"The mirrored wall does work\""))
 def test_mirrored_wall_does_no_work_on_fluid_at_rest():
@@ -426,7 +438,8 @@ def test_a_diverging_jacobi_iteration_is_taken_back_and_damped():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "open (issue 2): with the mirrored boundary pressure (the default) a column twice as "
+    "open (issue 2): with the mirrored boundary pressure (the default until 2026-12-18) a "
+    "column twice as "
     "deep as the quick check's keeps moving: the max speed at the end is 5.6 % of "
     "sqrt(2 g H) (limit 1 %), the mean 0.043 m/s; the work the mirrored wall does (the test "
     "above) drives it, the viscosity only limits it; see docs/validation.md"))
@@ -581,8 +594,8 @@ def test_wave_period_of_a_damped_oscillation():
 def test_standing_wave_period_with_the_corrected_gradient():
     """With the kernel gradient correction in the pressure push (no shear stiffness from
     the particle arrangement) the first mode's period is linear theory's: measured +0.36 %
-    with the recommended "akinci" settings, whose tank is at rest before the wave (-0.29 %
-    with the default mirrored wall, whose tank is not). The period is the mean of full
+    with the default "akinci" wall and its settings, whose tank is at rest before the wave
+    (-0.29 % with the mirrored wall, whose tank is not). The period is the mean of full
     periods: the mean of half periods read +2.76 % here, where 7 of them lasted
     (docs/validation.md, "Standing waves: the cause")."""
     res = standing_wave(**QUICK["standing_wave"],
@@ -592,17 +605,29 @@ def test_standing_wave_period_with_the_corrected_gradient():
     assert abs(res.period_rel_error) <= WAVE_PERIOD_TOL, res.period_rel_error
 
 
-@pytest.mark.parametrize("gradient", [
-    pytest.param("symmetric", marks=pytest.mark.xfail(strict=True, reason=(
-        "open (issue 2): under hydrostatic pressure the symmetric pressure push resists "
-        "shear like an elastic solid; the cell turns back within 0.7 s (least ratio -0.46); "
-        "see docs/validation.md, \"Standing waves\""))),
-    "corrected"])
-def test_cell_vortex_does_not_spring_back(gradient):
+_SPRINGS_BACK = (
+    "open (issue 2): under hydrostatic pressure the symmetric pressure push resists shear "
+    "like an elastic solid; the cell turns back within 0.7 s (least ratio -0.46 with the "
+    "mirrored wall, -0.33 with the default \"akinci\" one); see docs/validation.md, "
+    "\"Standing waves\"")
+
+
+@pytest.mark.parametrize("boundary, gradient", [
+    pytest.param("akinci", "symmetric", marks=pytest.mark.xfail(strict=True,
+                                                               reason=_SPRINGS_BACK)),
+    pytest.param("akinci", "corrected", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): with the corrected push the cell no longer turns back, but the "
+        "default wall's residual filter and two-step warm start damp it to 0.28 of the "
+        "viscous decay's amplitude; docs/validation.md, \"The akinci wall's drag\""))),
+    pytest.param("mirrored", "symmetric", marks=pytest.mark.xfail(strict=True,
+                                                                 reason=_SPRINGS_BACK)),
+    ("mirrored", "corrected")])
+def test_cell_vortex_does_not_spring_back(boundary, gradient):
     """A steady Euler cell in a settled tank decays by viscosity, never turns back: its
     amplitude keeps at least half of exp(-nu (k^2 + l^2) t) over 1 s (measured with the
-    corrected push: 0.67)."""
-    res = cell_vortex(**QUICK["cell_vortex"], solver={"pressure_gradient": gradient})
+    corrected push and the mirrored wall: 0.67)."""
+    res = cell_vortex(**QUICK["cell_vortex"], solver={"pressure_gradient": gradient,
+                                                      "boundary_pressure": boundary})
     _no_error(res)
     assert len(res.time) >= 20
     assert res.min_ratio >= VORTEX_KEEP_TOL, (res.min_ratio, res.mode.round(3).tolist())
@@ -933,22 +958,38 @@ def _check_torricelli(res):
     assert 0.0 <= res.side_share() < 0.1
 
 
-def test_draining_slot_discharge_matches_torricelli_and_kirchhoff():
+@pytest.mark.parametrize("boundary", [
+    "mirrored",
+    pytest.param("akinci", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): the default \"akinci\" wall keeps the fast fluid about a quarter "
+        "spacing further from the slot's sides than the mirrored wall: Cd 0.571 at the quick "
+        "D/dx = 5, 6.5 % under Kirchhoff's value (0.602 at 10); docs/validation.md, "
+        "\"Draining through a slot\"")))])
+def test_draining_slot_discharge_matches_torricelli_and_kirchhoff(boundary):
     """Water drains through a slot in a vessel's floor at Q = Cd D sqrt(2 g h), Cd the
-    contraction pi / (pi + 2) = 0.611 of a free jet from a slot (measured: 0.596 at the
-    quick D/dx = 5, 0.621 at 10, 0.626 at the full 20)."""
-    _check_torricelli(torricelli(**QUICK["torricelli"]))
+    contraction pi / (pi + 2) = 0.611 of a free jet from a slot (measured with the mirrored
+    wall: 0.611 at the quick D/dx = 5, 0.621 at 10, 0.626 at the full 20)."""
+    with solver_defaults(boundary_pressure=boundary):
+        _check_torricelli(torricelli(**QUICK["torricelli"]))
 
 
 @pytest.mark.slow
-def test_draining_slot_full_resolution():
-    _check_torricelli(torricelli(**FULL["torricelli"]))
+@pytest.mark.parametrize("boundary", ["mirrored", "akinci"])
+def test_draining_slot_full_resolution(boundary):
+    with solver_defaults(boundary_pressure=boundary):
+        _check_torricelli(torricelli(**FULL["torricelli"]))
 
 
 @pytest.mark.slow
-def test_wall_without_friction_full_resolution():
-    """The free-slip check at dx = 0.01 m (measured: -0.14 % of a no-slip floor's)."""
-    res = free_slip(**FULL["free_slip"])
+@pytest.mark.parametrize("boundary", [
+    "mirrored",
+    pytest.param("akinci", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): the default \"akinci\" wall drags the gliding slab, 3.0 % of a "
+        "no-slip floor's drag at dx = 0.01 m; docs/validation.md, \"Free slip\"")))])
+def test_wall_without_friction_full_resolution(boundary):
+    """The free-slip check at dx = 0.01 m (measured: -0.14 % of a no-slip floor's with the
+    mirrored wall)."""
+    res = free_slip(**FULL["free_slip"], solver={"boundary_pressure": boundary})
     _no_error(res)
     assert abs(res.drag_ratio) < 0.01, res.drag_ratio
 
@@ -986,12 +1027,14 @@ def test_elliptical_drop_full_resolution():
 def test_wave_and_vortex_full_resolution_corrected():
     """The corrected pressure gradient at the full resolution: the standing wave within
     2 % (measured +0.30 % with the recommended "akinci" settings) and the cell vortex
-    never turning back (least ratio 0.69 with the default wall)."""
+    never turning back (least ratio 0.69 with the mirrored wall; with the default one the
+    residual filter and the two-step warm start damp it, as at the quick resolution)."""
     corrected = {"pressure_gradient": "corrected"}
     wave = standing_wave(**FULL["standing_wave"], solver={**RECOMMENDED, **corrected})
     _no_error(wave)
     assert abs(wave.period_rel_error) <= WAVE_PERIOD_TOL, wave.period_rel_error
-    vortex = cell_vortex(**FULL["cell_vortex"], solver=corrected)
+    vortex = cell_vortex(**FULL["cell_vortex"],
+                         solver={**corrected, "boundary_pressure": "mirrored"})
     _no_error(vortex)
     assert vortex.min_ratio >= VORTEX_KEEP_TOL, vortex.min_ratio
 
@@ -1053,7 +1096,10 @@ def test_scaled_scene_with_bodies_runs_the_same_bits(method):
                 sim.body_angle.copy())
 
     base = run(1.0)
-    assert base[3][1, 1] < 0.11  # the circle (radius 0.1) came to the floor
+    # the circle (radius 0.1) came down to the floor: with the default wall it touches the
+    # floor through a film of fluid (scene.BOUNDARY_MODELS; measured 0.162 m)
+    film = BOUNDARY_MODELS[Solver().boundary_pressure]["film"] or 0.0
+    assert base[3][1, 1] < 0.1 + film * 0.05 + 0.01
     for s in (1.0 / 256.0, 256.0):
         out = run(s)
         assert out[0] == base[0], (s, out[0], base[0])

@@ -29,7 +29,7 @@ from sph_gym import (
     Tank,
 )
 from sph_gym.rigid import Body, Oscillation
-from sph_gym.scene import tomllib  # the stdlib parser, or tomli on Python 3.10
+from sph_gym.scene import BOUNDARY_MODELS, tomllib  # tomllib: the stdlib parser, or tomli on 3.10
 from sph_gym.solvers.dfsph import CONFINED_CREEP
 
 SCENES_DIR = Path(sph_gym.__file__).resolve().parent / "scenes"  # shipped in the package
@@ -665,8 +665,9 @@ def _full_tank(method: str, top: float = 1.0, body: bool = False) -> Scene:
                  solver=Solver(method=method))
 
 
+@pytest.mark.parametrize("wall", ["akinci", "mirrored"])
 @pytest.mark.parametrize("body", [False, True])
-def test_dfsph_holds_a_fluid_that_fills_its_container(body):
+def test_dfsph_holds_a_fluid_that_fills_its_container(body, wall):
     """A closed tank filled to the lid (around a light box too). Held at rest density such
     a fluid blew up within 0.1 s (step 38 at dx = 0.05 m): the lattice it starts on sums to
     1.0009 of rest density, and it cannot expand. DFSPH holds it at its mean density
@@ -675,8 +676,12 @@ def test_dfsph_holds_a_fluid_that_fills_its_container(body):
     than the CONFINED_CREEP beyond which a uniform pressure holds it as WCSPH holds the
     density (_mean_pressure), its
     pressure grows with depth as rho0 g (time-averaged slope over the last 0.5 s: measured
-    1.02 and 1.04 of it), and the box rises to the lid."""
+    1.02 and 1.04 of it), and the box rises to the lid. With the mirrored wall the mean
+    stays above rest density; with the "akinci" wall, which does no work, the uniform
+    pressure brings it back down past it (to 0.99895 at 1.49 s without the box, 0.99993
+    with it; measured 2026-12-18), so the band is then WCSPH's 1 % on either side."""
     scene = _full_tank("dfsph", body=body)
+    scene.solver.boundary_pressure = wall
     scene.spacing = 0.05
     scene.solver.dt_max = 1e-3
     sim = Simulation(scene)
@@ -695,10 +700,13 @@ def test_dfsph_holds_a_fluid_that_fills_its_container(body):
     assert np.all((x > 0.0) & (x < 1.0))
     # beyond CONFINED_CREEP the mean is held as WCSPH holds the density: within WCSPH's
     # tolerance (1 %) of it (measured 1.0104 to 1.0124 of rest density)
-    assert 1.0 < min(means) and max(means) < 1.0 + CONFINED_CREEP + 0.01, max(means)
+    lowest = 1.0 if wall == "mirrored" else 1.0 - 0.01
+    assert lowest < min(means) and max(means) < 1.0 + CONFINED_CREEP + 0.01, (min(means),
+                                                                               max(means))
     assert np.mean(slopes) == pytest.approx(1.0, abs=0.1), np.mean(slopes)
-    if body:  # the box's top rests against the lid
-        assert sim.body_pos[0, 1] > 0.85, sim.body_pos
+    if body:  # the box's top rests against the lid (through the film the wall keeps)
+        film = BOUNDARY_MODELS[wall]["film"] or 0.0
+        assert sim.body_pos[0, 1] > 0.85 - film * scene.spacing, sim.body_pos
 
 
 def test_a_viscosity_that_needs_steps_below_dt_min_is_refused():
@@ -870,15 +878,23 @@ def test_bodies_may_start_touching():
 
 
 @pytest.mark.parametrize("where", ["solid", "body"])
-def test_a_solid_thinner_than_its_boundary_layer_is_refused(where):
-    """A plank 0.02 m thick at dx = 0.025 m is sampled by one particle (the layer lies
-    0.61 dx inside the outline), and fluid went through the rest of it."""
-    plank = Box(center=(0.5, 0.6), size=(0.3, 0.02), angle=0.2)
+@pytest.mark.parametrize("wall, thickness", [("mirrored", 0.02), ("akinci", 0.005)])
+def test_a_solid_thinner_than_its_boundary_layer_is_refused(where, wall, thickness):
+    """A plank thinner than twice the boundary layer's depth is sampled by one particle
+    (the layer lies 0.61 dx inside the outline with the mirrored wall, 0.13 dx with
+    "akinci"), and fluid went through the rest of it: at dx = 0.025 m, planks of 0.02 m
+    and 0.005 m. One of 0.02 m is two rows of the "akinci" wall's particles, 0.55 dx
+    apart, and is accepted."""
+    plank = Box(center=(0.5, 0.6), size=(0.3, thickness), angle=0.2)
     kw = dict(solids=[Solid(plank)]) if where == "solid" else \
         dict(bodies=[Body(parts=[plank], density=500.0)])
     scene = Scene(spacing=0.025, tank=Tank(lo=(0, 0), hi=(1, 1)),
-                  blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))], **kw)
+                  blocks=[FluidBlock(lo=(0, 0), hi=(1, 0.4))],
+                  solver=Solver(boundary_pressure=wall), **kw)
     with pytest.raises(SceneError, match=rf"{where}\[0\] is too thin for spacing 0.025"):
+        Simulation(scene)
+    if wall == "akinci":
+        plank.size = (0.3, 0.02)
         Simulation(scene)
 
 
@@ -922,21 +938,38 @@ def test_a_runaway_light_body_is_told_why(density, hint):
     assert ("much lighter than the fluid" in str(err.value)) == hint
 
 
+def test_the_solves_settings_follow_the_wall_unless_set():
+    """residual_filter and warm_start_steps, left unset, are the boundary model's own
+    (scene.BOUNDARY_MODELS): on and 2 for the default "akinci" wall, off and 1 for the
+    mirrored one; set, they are what they are set to, and a scene file keeps them unset."""
+    assert (Solver().filters_residual, Solver().warm_steps) == (True, 2)
+    mirrored = Solver(boundary_pressure="mirrored")
+    assert (mirrored.filters_residual, mirrored.warm_steps) == (False, 1)
+    own = Solver(boundary_pressure="mirrored", residual_filter=True, warm_start_steps=2)
+    assert (own.filters_residual, own.warm_steps) == (True, 2)
+    off = Solver(residual_filter=False, warm_start_steps=1)
+    assert (off.filters_residual, off.warm_steps) == (False, 1)
+    solver = Scene.from_dict(_full_tank("dfsph").to_dict()).solver
+    assert solver.residual_filter is None and solver.warm_start_steps is None
+    with pytest.raises(SceneError, match="residual_filter must be true or false"):
+        Solver(residual_filter=1).validate()
+
+
 def test_solver_defaults_apply_within_the_block_only():
     from sph_gym.scene import solver_defaults
 
-    with solver_defaults(boundary_pressure="akinci", warm_start_steps=2):
+    with solver_defaults(boundary_pressure="mirrored", warm_start_steps=2):
         s = Solver(dt_max=1e-3)
-        assert (s.boundary_pressure, s.warm_start_steps, s.dt_max) == ("akinci", 2, 1e-3)
-        assert Scene().solver.boundary_pressure == "akinci"
-    assert Solver().boundary_pressure == "mirrored" and Solver().warm_start_steps == 1
+        assert (s.boundary_pressure, s.warm_start_steps, s.dt_max) == ("mirrored", 2, 1e-3)
+        assert Scene().solver.boundary_pressure == "mirrored"
+    assert Solver().boundary_pressure == "akinci" and Solver().warm_start_steps is None
     with pytest.raises(SceneError, match="bogus"):
         with solver_defaults(bogus=1):
             pass
     with pytest.raises(SceneError, match="boundary_pressure"):
         with solver_defaults(boundary_pressure="ghost"):
             pass
-    assert Solver().boundary_pressure == "mirrored"
+    assert Solver().boundary_pressure == "akinci"
 
 
 def test_validate_refuses_a_bad_setting_before_running():

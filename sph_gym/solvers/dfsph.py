@@ -283,15 +283,15 @@ class DFSPH:
                         s.min_iterations, s.max_iterations, K, ctx.kappa_impulse, self._rate,
                         self._kappa, self._res, c.pair_i, c.pair_s, c.mass, c.body_of, c.xb,
                         c.pos, c.vel, c.omega, c.inv_mass, c.inv_inertia, c.J, c.L,
-                        c.dynamic_particles, ff.w, bool(s.residual_filter), self.K_old,
-                        s.warm_start_steps == 2, ctx.grad_correction, ctx.corrected,
+                        c.dynamic_particles, ff.w, s.filters_residual, self.K_old,
+                        s.warm_steps == 2, ctx.grad_correction, ctx.corrected,
                         ctx.confined, ctx.speed_of_sound**2)
         return int(it), float(err)
 
     def state(self) -> dict[str, np.ndarray]:
         """Arrays that carry over between steps (saved with the simulation)."""
         state = {"K": self.K, "K_div": self.K_div}
-        if self.settings.warm_start_steps == 2:
+        if self.settings.warm_steps == 2:
             state["K_old"] = self.K_old
         return state
 
