@@ -1,7 +1,7 @@
 """The envs' wall model. For each env and each of four boundary settings (the mirrored
-wall, the simulator's default until 2026-12-18; the ``"akinci"`` wall alone; with the two-step warm start;
-and with its recommended solver settings, the two-step warm start and the residual
-filter, the envs' default since 2026-12-18):
+wall, the simulator's default until 2026-12-18; the ``"akinci"`` wall alone; with the
+two-step warm start; and with its recommended solver settings, the two-step warm start
+and the residual filter, the envs' default and, since 2026-12-18, the simulator's):
 
 - how fast the water the env settled still moves (its reset snapshot, rms speed);
 - substeps per env step and env steps per second on one thread, the settings alternated

@@ -916,22 +916,27 @@ def test_save_restore_continues_bit_identically(tmp_path, method):
 
 # ------------------------------------------------------------- full resolution (slow)
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [
-    # Passes since the divergence solve's continuous surface weight, at rest by a margin:
+@pytest.mark.parametrize("name, wall", [
+    # With the mirrored wall, passes since the divergence solve's continuous surface
+    # weight, at rest by a margin:
     # the averaged rows' worst 4.32 % (4.75 % and 4.92 % in runs of 5 and 7 s; 6.83 % to
     # 7.11 % before), the median largest speed 0.99 % of sqrt(2 g H) (1.06 % and 0.91 %;
     # 0.96 % to 1.07 % before). It was a strict xfail, judged on the last step (7.3 % and
     # 1.78 %); docs/validation.md, "A step continuous in the positions".
-    "hydrostatic_dfsph",
-    pytest.param("hydrostatic_wcsph", marks=pytest.mark.xfail(strict=True, reason=(
-        "open (issue 2): at dx = 0.0125 m WCSPH's time-averaged pressure carries the same "
-        "even-odd pattern on the rows above the floor: -4.8, +6.4, -1.6, +4.3 % on rows 0 "
-        "to 3 (limit 5 %; 8.3 % on the last step); docs/validation.md")))])
-def test_hydrostatic_full_resolution(name):
+    ("hydrostatic_dfsph", "akinci"), ("hydrostatic_dfsph", "mirrored"),
+    ("hydrostatic_wcsph", "akinci"),
+    pytest.param("hydrostatic_wcsph", "mirrored", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (issue 2): at dx = 0.0125 m WCSPH's time-averaged pressure carries, with the "
+        "mirrored wall, the same even-odd pattern on the rows above the floor: -4.8, +6.4, "
+        "-1.6, +4.3 % on rows 0 to 3 (limit 5 %; 8.3 % on the last step); "
+        "docs/validation.md")))])
+def test_hydrostatic_full_resolution(name, wall):
     """The validation's full-resolution tanks, judged as the check judges them: the
     pressure rows by their mean over the last 20 % of the run, and DFSPH's rest by the
-    median over that window of each step's largest speed."""
-    res = hydrostatic(**FULL[name])
+    median over that window of each step's largest speed. With the default wall WCSPH's
+    tank passes too (measured 2026-12-18: docs/validation.md, "The "akinci" wall as the
+    simulator's default")."""
+    res = hydrostatic(**FULL[name], boundary_pressure=wall)
     _no_error(res)
     tol = {"dfsph": 1e-3, "wcsph": 1e-2}[res.method]
     assert res.density_error < tol
@@ -955,7 +960,9 @@ def _check_torricelli(res):
     from_level = -res.width * (h[-1] - h[0]) / (t[-1] - t[0])
     across_slot = res.slot_flux.sum() * res.spacing * res.spacing / (2.0 * res.spacing)
     assert abs(across_slot / from_level - 1.0) < 0.03, (across_slot, from_level)
-    assert 0.0 <= res.side_share() < 0.1
+    # the flow within half a spacing of the slot's sides is a small share; the separated
+    # fluid there may flow back a little (the default wall at D/dx = 20: -5e-5)
+    assert -0.01 < res.side_share() < 0.1, res.side_share()
 
 
 @pytest.mark.parametrize("boundary", [
