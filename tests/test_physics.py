@@ -402,9 +402,8 @@ def test_akinci_wall_does_no_work_on_fluid_at_rest(method):
 
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): the mirrored boundary pressure (the default until 2026-12-18) is not the "
-    "adjoint of the "
-    "boundary's density change, so it does work: the inviscid column gains 7.8 % of g H in "
-    "1.8 s; see docs/validation.md, \"The mirrored wall does work\""))
+    "adjoint of the boundary's density change, so it does work: the inviscid column gains "
+    "7.8 % of g H in 1.8 s; see docs/validation.md, \"The mirrored wall does work\""))
 def test_mirrored_wall_does_no_work_on_fluid_at_rest():
     res = _inviscid_column("dfsph", "mirrored")
     assert res.energy_growth < ENERGY_GROWTH_LIMIT, res.energy_growth
@@ -439,8 +438,7 @@ def test_a_diverging_jacobi_iteration_is_taken_back_and_damped():
 
 @pytest.mark.xfail(strict=True, reason=(
     "open (issue 2): with the mirrored boundary pressure (the default until 2026-12-18) a "
-    "column twice as "
-    "deep as the quick check's keeps moving: the max speed at the end is 5.6 % of "
+    "column twice as deep as the quick check's keeps moving: the max speed at the end is 5.6 % of "
     "sqrt(2 g H) (limit 1 %), the mean 0.043 m/s; the work the mirrored wall does (the test "
     "above) drives it, the viscosity only limits it; see docs/validation.md"))
 def test_hydrostatic_dfsph_deep_column_at_rest():
