@@ -242,19 +242,20 @@ class Solver:
             if getattr(self, name) == _SOLVER_FIELD_DEFAULTS[name]:
                 setattr(self, name, value)
 
+    def _or_wall_own(self, name: str):
+        """Field ``name``, or where it is unset (None) the boundary model's own."""
+        value = getattr(self, name)
+        return BOUNDARY_MODELS[self.boundary_pressure][name] if value is None else value
+
     @property
     def filters_residual(self) -> bool:
         """``residual_filter``, or where it is unset the boundary model's own."""
-        if self.residual_filter is None:
-            return bool(BOUNDARY_MODELS[self.boundary_pressure]["residual_filter"])
-        return bool(self.residual_filter)
+        return bool(self._or_wall_own("residual_filter"))
 
     @property
     def warm_steps(self) -> int:
         """``warm_start_steps``, or where it is unset the boundary model's own."""
-        if self.warm_start_steps is None:
-            return int(BOUNDARY_MODELS[self.boundary_pressure]["warm_start_steps"])
-        return int(self.warm_start_steps)
+        return int(self._or_wall_own("warm_start_steps"))
 
     def validate(self, key: str = "solver") -> None:
         _choice(self.method, SOLVERS, f"{key}.method")

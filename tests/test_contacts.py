@@ -99,8 +99,8 @@ def test_a_deep_overlap_is_pushed_out_at_a_bounded_speed(wall, t_end):
     the floor's particles inside the box push along several normals, which add up to
     more at the centre of mass (measured 1.65 m/s with the mirrored wall, 1.80 m/s with
     "akinci", with spin: 10 and 14 rad/s). The overlap is still removed: back at the
-    contact distance within 0.5 s (the mirrored wall) and 0.9 s ("akinci": the box thrown
-    spinning harder lands later; 9 contact distances up at 0.6 s)."""
+    contact distance within 0.5 s of the push (the mirrored wall) and 0.9 s ("akinci":
+    the box thrown spinning harder lands later; 9 contact distances up after 0.5 s)."""
     from sph_gym.rigid import CONTACT_PUSH_SPEED
 
     box = Body(parts=[Box(center=(0.4, 0.5 * H), size=(W, H))], density=1000.0)
